@@ -1,0 +1,22 @@
+"""ament_python setup for attacker_planner; `colcon build` and `ros2 run attacker_planner <exe>` use this file."""
+
+from setuptools import find_packages, setup
+
+package_name = "attacker_planner"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="swarm-infiltration maintainers",
+    maintainer_email="maintainers@swarm-infiltration.invalid",
+    description=open("package.xml").read().split("<description>")[1].split("</description>")[0],
+    license="Apache-2.0",
+    entry_points={"console_scripts": []},
+)

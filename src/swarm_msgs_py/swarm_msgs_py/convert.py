@@ -1,0 +1,106 @@
+"""numpy converters for the swarm_msgs types: whole arrays in and out, no Python loop over agents.
+
+The flat ``float64[]`` fields map to contiguous float64 arrays: packing is one ``ndarray.tolist`` per field
+(the DDS serializer then writes the list as a single block), unpacking one ``numpy.asarray`` per field.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from swarm_msgs_py.runtime import Time, message_type
+
+WorldState = message_type("swarm_msgs/msg/WorldState")
+EllipseForecast = message_type("swarm_msgs/msg/EllipseForecast")
+SwarmEstimate = message_type("swarm_msgs/msg/SwarmEstimate")
+Header = message_type("std_msgs/msg/Header")
+
+FRAME_ID = "world"
+
+
+class WorldArrays(NamedTuple):
+    """A world snapshot as arrays: defender positions and velocities are (N, 2), attacker ones (2,)."""
+
+    tick: int
+    stamp_ns: int
+    defender_pos: np.ndarray
+    defender_vel: np.ndarray
+    attacker_pos: np.ndarray
+    attacker_vel: np.ndarray
+    target: np.ndarray
+    target_radius: float
+    capture_radius: float
+
+
+class MalformedMessage(ValueError):
+    """A message whose arrays disagree in length or hold NaN/inf: to be dropped and counted."""
+
+
+def header(stamp_ns: int) -> Any:
+    return Header(stamp=Time(stamp_ns).to_msg(), frame_id=FRAME_ID)
+
+
+def stamp_ns(msg_header: Any) -> int:
+    return Time.from_msg(msg_header.stamp).nanoseconds
+
+
+def pack_world_state(world: WorldArrays) -> Any:
+    """WorldState message of a snapshot."""
+    pos = np.asarray(world.defender_pos, dtype=np.float64)
+    vel = np.asarray(world.defender_vel, dtype=np.float64)
+    return WorldState(
+        header=header(world.stamp_ns),
+        tick=int(world.tick),
+        defender_x=pos[:, 0].tolist(),
+        defender_y=pos[:, 1].tolist(),
+        defender_vx=vel[:, 0].tolist(),
+        defender_vy=vel[:, 1].tolist(),
+        attacker_x=float(world.attacker_pos[0]),
+        attacker_y=float(world.attacker_pos[1]),
+        attacker_vx=float(world.attacker_vel[0]),
+        attacker_vy=float(world.attacker_vel[1]),
+        target_x=float(world.target[0]),
+        target_y=float(world.target[1]),
+        target_radius=float(world.target_radius),
+        capture_radius=float(world.capture_radius),
+    )
+
+
+def _finite(name: str, values: np.ndarray) -> np.ndarray:
+    if not np.all(np.isfinite(values)):
+        raise MalformedMessage(f"{name} holds NaN or inf")
+    return values
+
+
+def unpack_world_state(msg: Any) -> WorldArrays:
+    """Arrays of a WorldState message; raise :class:`MalformedMessage` if it is inconsistent."""
+    n = len(msg.defender_x)
+    if not (len(msg.defender_y) == len(msg.defender_vx) == len(msg.defender_vy) == n):
+        raise MalformedMessage(
+            f"defender arrays have lengths {n}, {len(msg.defender_y)}, {len(msg.defender_vx)}, "
+            f"{len(msg.defender_vy)}; expected equal lengths"
+        )
+    pos = np.empty((n, 2))
+    vel = np.empty((n, 2))
+    pos[:, 0], pos[:, 1] = msg.defender_x, msg.defender_y
+    vel[:, 0], vel[:, 1] = msg.defender_vx, msg.defender_vy
+    scalars = np.array(
+        [msg.attacker_x, msg.attacker_y, msg.attacker_vx, msg.attacker_vy, msg.target_x, msg.target_y,
+         msg.target_radius, msg.capture_radius]
+    )
+    _finite("defender positions", pos)
+    _finite("defender velocities", vel)
+    _finite("attacker and target fields", scalars)
+    return WorldArrays(
+        tick=int(msg.tick),
+        stamp_ns=stamp_ns(msg.header),
+        defender_pos=pos,
+        defender_vel=vel,
+        attacker_pos=scalars[0:2].copy(),
+        attacker_vel=scalars[2:4].copy(),
+        target=scalars[4:6].copy(),
+        target_radius=float(scalars[6]),
+        capture_radius=float(scalars[7]),
+    )

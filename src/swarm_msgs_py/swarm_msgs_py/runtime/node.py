@@ -1,0 +1,430 @@
+"""Node, publishers, subscriptions, timers and clocks: the rclpy-shaped core of the runtime.
+
+One :class:`Context` per process owns the DDS participant (USER_DATA ``enclave=/;``), the wait set that
+:mod:`swarm_msgs_py.runtime.spin` blocks on, and the ``ros_discovery_info`` writer through which ROS 2 tools
+learn our node names (rmw_dds_common/ParticipantEntitiesInfo with 16-byte gids, as rmw_cyclonedds does).
+Every reader and writer carries USER_DATA ``typehash=RIHS01_...;`` with its type's REP 2011 hash.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import sys
+import time
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.qos import Policy, Qos
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+# The raw-bytes take and write of the pinned cyclonedds: a malformed sample can then be dropped alone,
+# and recorded CDR can be replayed without decoding it.
+from cyclonedds._clayer import ddspy_take, ddspy_write
+
+from swarm_msgs_py.definitions import type_hash
+from swarm_msgs_py.runtime.arguments import RosArguments, UsageError, parse_ros_arguments, resolve_topic
+from swarm_msgs_py.runtime.discovery import DiscoveryConfig, discovery_from_env
+from swarm_msgs_py.runtime.parameters import ParameterDescriptor, ParameterSpec, coerce
+from swarm_msgs_py.runtime.qos import QOS_LATCHED, QoSProfile, as_profile, to_dds_qos
+from swarm_msgs_py.runtime.types import message_type, ros_type_name
+
+_ANY_STATE = SampleState.Any | ViewState.Any | InstanceState.Any
+DISCOVERY_TOPIC = "ros_discovery_info"
+TIME_TYPE = "builtin_interfaces/msg/Time"
+
+
+def _typehash_user_data(cls: type) -> bytes:
+    return f"typehash={type_hash(ros_type_name(cls))};".encode()
+
+
+class Context:
+    """Process-wide state: ROS arguments, the participant, the wait set and the ROS graph announcement."""
+
+    def __init__(self, args: list[str] | None = None, discovery: DiscoveryConfig | None = None) -> None:
+        self.arguments: RosArguments = parse_ros_arguments(sys.argv[1:] if args is None else args)
+        self.discovery = discovery or discovery_from_env()
+        xml = self.discovery.cyclonedds_xml()
+        self._domain = Domain(self.discovery.domain_id, xml) if xml is not None else None
+        self.participant = DomainParticipant(
+            self.discovery.domain_id, qos=Qos(Policy.Userdata(data=b"enclave=/;"))
+        )
+        self.waitset = WaitSet(self.participant)
+        self.nodes: list[Node] = []
+        self._topics: dict[str, Topic] = {}
+        info_type = message_type("rmw_dds_common/msg/ParticipantEntitiesInfo")
+        self._info_type = info_type
+        self._gid_type = message_type("rmw_dds_common/msg/Gid")
+        self._node_info_type = message_type("rmw_dds_common/msg/NodeEntitiesInfo")
+        self._discovery_writer = DataWriter(
+            self.participant,
+            self.topic(DISCOVERY_TOPIC, info_type),
+            qos=to_dds_qos(QOS_LATCHED, _typehash_user_data(info_type)),
+        )
+        self.ok = True
+        self.stop_requested = False
+        self.exit_code = 0
+
+    def request_stop(self, exit_code: int = 0) -> None:
+        """Make ``spin`` return (a node ending its own run, or SIGINT/SIGTERM)."""
+        self.stop_requested = True
+        self.exit_code = max(self.exit_code, exit_code)
+
+    def topic(self, dds_name: str, cls: type) -> Topic:
+        """The DDS topic of a name, created once per process (so a node can both publish and subscribe)."""
+        existing = self._topics.get(dds_name)
+        if existing is not None:
+            if existing.data_type is not cls:
+                raise ValueError(
+                    f"topic {dds_name!r} already has type {ros_type_name(existing.data_type)}, "
+                    f"not {ros_type_name(cls)}"
+                )
+            return existing
+        self._topics[dds_name] = Topic(self.participant, dds_name, cls)
+        return self._topics[dds_name]
+
+    def gid(self, entity: Any) -> Any:
+        return self._gid_type(data=entity.guid.bytes)
+
+    def announce(self) -> None:
+        """Publish this participant's nodes with their reader and writer gids on ``ros_discovery_info``."""
+        nodes = [
+            self._node_info_type(
+                node_namespace=node.get_namespace(),
+                node_name=node.get_name(),
+                reader_gid_seq=[self.gid(s.reader) for s in node.subscriptions],
+                writer_gid_seq=[self.gid(p.writer) for p in node.publishers],
+            )
+            for node in self.nodes
+        ]
+        self._discovery_writer.write(
+            self._info_type(gid=self.gid(self.participant), node_entities_info_seq=nodes)
+        )
+
+    def shutdown(self) -> None:
+        """Delete every DDS entity of this process (nodes first, then the participant)."""
+        if not self.ok:
+            return
+        self.ok = False
+        for node in list(self.nodes):
+            node.destroy_node()
+        self._discovery_writer = None
+        self._topics.clear()
+        self.waitset = None
+        self.participant = None
+        self._domain = None
+
+
+_default_context: Context | None = None
+
+
+def init(args: list[str] | None = None) -> Context:
+    """Parse ROS arguments and create the process's participant (``rclpy.init``)."""
+    global _default_context
+    if _default_context is None or not _default_context.ok:
+        _default_context = Context(args)
+    return _default_context
+
+
+def default_context() -> Context:
+    return init() if _default_context is None or not _default_context.ok else _default_context
+
+
+def shutdown() -> None:
+    """Destroy every node and the participant of the default context (``rclpy.shutdown``)."""
+    global _default_context
+    if _default_context is not None:
+        _default_context.shutdown()
+        _default_context = None
+
+
+class Publisher:
+    """A DDS writer on ``rt/<topic>``; ``publish`` sends one message, ``publish_raw`` already-encoded CDR."""
+
+    def __init__(self, node: Node, cls: type, topic: str, qos: QoSProfile) -> None:
+        self.msg_type = cls
+        self.topic_name = topic
+        self.qos = qos
+        ctx = node.context
+        self.writer = DataWriter(
+            ctx.participant, ctx.topic(f"rt{topic}", cls), qos=to_dds_qos(qos, _typehash_user_data(cls))
+        )
+
+    def publish(self, msg: Any) -> None:
+        self.writer.write(msg)
+
+    def publish_raw(self, data: bytes) -> None:
+        """Send bytes that are already XCDR1 with encapsulation header (as recorded in an MCAP file)."""
+        ret = ddspy_write(self.writer._ref, data)
+        if ret < 0:
+            raise RuntimeError(f"writing raw sample on {self.topic_name} failed ({ret})")
+
+    def get_subscription_count(self) -> int:
+        return self.writer.get_publication_matched_status().current_count
+
+
+class Subscription:
+    """A DDS reader on ``rt/<topic>``; samples that fail to decode are dropped and counted, never raised."""
+
+    def __init__(
+        self, node: Node, cls: type, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
+        raw: bool = False, dds_name: str | None = None,
+    ) -> None:
+        self.msg_type = cls
+        self.topic_name = topic
+        self.callback = callback
+        self.qos = qos
+        self.raw = raw
+        self.received = 0
+        self.dropped = 0
+        ctx = node.context
+        self.reader = DataReader(
+            ctx.participant, ctx.topic(dds_name or f"rt{topic}", cls),
+            qos=to_dds_qos(qos, _typehash_user_data(cls)),
+        )
+        self.condition = ReadCondition(self.reader, _ANY_STATE)
+        ctx.waitset.attach(self.condition)
+        self._context = ctx
+
+    def get_publisher_count(self) -> int:
+        return len(self.reader.get_matched_publications())
+
+    def take_and_dispatch(self) -> int:
+        """Deliver every waiting sample to the callback (the raw bytes if ``raw``); return how many."""
+        taken = ddspy_take(self.reader._ref, _ANY_STATE, 256)
+        if isinstance(taken, int):
+            return 0
+        delivered = 0
+        for data, info in taken:
+            if not info.valid_data:
+                continue
+            self.received += 1
+            if self.raw:
+                self.callback(data, info.source_timestamp)
+                delivered += 1
+                continue
+            try:
+                msg = self.msg_type.deserialize(data, has_header=True)
+            except Exception:
+                self.dropped += 1
+                continue
+            self.callback(msg)
+            delivered += 1
+        return delivered
+
+    def destroy(self) -> None:
+        if self._context.waitset is not None:
+            self._context.waitset.detach(self.condition)
+
+
+class Timer:
+    """Calls ``callback`` every ``period`` seconds on absolute monotonic deadlines (start + k·period).
+
+    A late call does not shift later deadlines; deadlines missed entirely are skipped and counted in
+    ``overruns``. ``expected_call_time_ns`` and ``actual_call_time_ns`` describe the current call, as
+    rclpy's TimerInfo does.
+    """
+
+    def __init__(self, period_s: float, callback: Callable[[], None]) -> None:
+        if not (period_s > 0 and math.isfinite(period_s)):
+            raise ValueError(f"timer period {period_s!r} is invalid: expected a positive number of seconds")
+        self.period_ns = round(period_s * 1e9)
+        self.callback = callback
+        self.next_call_ns = time.monotonic_ns() + self.period_ns
+        self.expected_call_time_ns = 0
+        self.actual_call_time_ns = 0
+        self.calls = 0
+        self.overruns = 0
+        self.cancelled = False
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+    def reset(self) -> None:
+        """Restart the schedule from now, as rclpy's ``Timer.reset``."""
+        self.cancelled = False
+        self.next_call_ns = time.monotonic_ns() + self.period_ns
+
+    def fire_if_due(self, now_ns: int) -> bool:
+        if self.cancelled or now_ns < self.next_call_ns:
+            return False
+        self.expected_call_time_ns = self.next_call_ns
+        self.actual_call_time_ns = now_ns
+        missed = (now_ns - self.next_call_ns) // self.period_ns
+        self.overruns += missed
+        self.next_call_ns += (missed + 1) * self.period_ns
+        self.calls += 1
+        self.callback()
+        return True
+
+
+class Time:
+    """A point in time in nanoseconds (``rclpy.time.Time``)."""
+
+    __slots__ = ("nanoseconds",)
+
+    def __init__(self, nanoseconds: int = 0) -> None:
+        self.nanoseconds = int(nanoseconds)
+
+    def to_msg(self) -> Any:
+        sec, nanosec = divmod(self.nanoseconds, 1_000_000_000)
+        return message_type(TIME_TYPE)(sec=sec, nanosec=nanosec)
+
+    @staticmethod
+    def from_msg(msg: Any) -> Time:
+        return Time(msg.sec * 1_000_000_000 + msg.nanosec)
+
+
+class Clock:
+    """Wall-clock ROS time, or the latest /clock message when the node's ``use_sim_time`` is true."""
+
+    def __init__(self, sim_time: bool = False) -> None:
+        self.sim_time = sim_time
+        self._sim_ns = 0
+
+    def set_sim_time(self, msg: Any) -> None:
+        self._sim_ns = Time.from_msg(msg.clock).nanoseconds
+
+    def now(self) -> Time:
+        return Time(self._sim_ns if self.sim_time else time.time_ns())
+
+
+class Node:
+    """An rclpy-shaped node: parameters, publishers, subscriptions, timers, a logger and a clock."""
+
+    def __init__(self, node_name: str, *, namespace: str = "", context: Context | None = None) -> None:
+        self.context = context or default_context()
+        args = self.context.arguments
+        self._name = args.node_name or node_name
+        self._namespace = args.namespace or namespace or "/"
+        self._overrides = args.overrides_for(self._name, self._namespace)
+        self._parameters: dict[str, Any] = {}
+        self._specs: dict[str, ParameterSpec] = {}
+        self.publishers: list[Publisher] = []
+        self.subscriptions: list[Subscription] = []
+        self.timers: list[Timer] = []
+        self._logger = _make_logger(self.get_fully_qualified_name(), args.log_level)
+        self.context.nodes.append(self)
+        use_sim = self.declare_parameter(
+            "use_sim_time", False, ParameterDescriptor("follow /clock instead of the wall clock")
+        )
+        self._clock = Clock(sim_time=use_sim)
+        if use_sim:
+            self.create_subscription(
+                message_type("rosgraph_msgs/msg/Clock"), "/clock", self._clock.set_sim_time,
+                QoSProfile(depth=1),
+            )
+        self.context.announce()
+
+    # names ----------------------------------------------------------------------------------------
+    def get_name(self) -> str:
+        return self._name
+
+    def get_namespace(self) -> str:
+        return self._namespace
+
+    def get_fully_qualified_name(self) -> str:
+        return f"{self._namespace.rstrip('/')}/{self._name}"
+
+    def resolve_topic_name(self, topic: str) -> str:
+        return resolve_topic(topic, self._name, self._namespace, self.context.arguments.remaps)
+
+    # parameters -----------------------------------------------------------------------------------
+    def declare_parameter(
+        self, name: str, value: Any = None, descriptor: ParameterDescriptor | None = None,
+        kind: type | None = None,
+    ) -> Any:
+        """Declare a parameter and return its value (the override from the command line, else ``value``)."""
+        spec = ParameterSpec(name, value, descriptor or ParameterDescriptor(), kind)
+        if name in self._specs:
+            raise ValueError(f"parameter {name!r} is already declared")
+        self._specs[name] = spec
+        override = self._overrides.get(name)
+        chosen = override.value if override is not None else value
+        self._parameters[name] = coerce(spec, chosen, self._name, override.source if override else "")
+        return self._parameters[name]
+
+    def declare_parameters(self, specs: Iterable[ParameterSpec]) -> dict[str, Any]:
+        return {s.name: self.declare_parameter(s.name, s.default, s.descriptor, s.kind) for s in specs}
+
+    def get_parameter(self, name: str) -> Any:
+        if name not in self._parameters:
+            raise KeyError(f"parameter {name!r} is not declared")
+        return self._parameters[name]
+
+    def set_parameter(self, name: str, value: Any) -> None:
+        spec = self._specs.get(name)
+        if spec is None:
+            raise KeyError(f"parameter {name!r} is not declared")
+        if spec.descriptor.read_only:
+            raise UsageError(f"parameter '{name}' of node '{self._name}' is read-only")
+        self._parameters[name] = coerce(spec, value, self._name)
+
+    def check_undeclared_overrides(self) -> None:
+        """Refuse parameters given for this node that it never declared (typos must not pass silently)."""
+        # A wildcard entry of a shared params file may be meant for other nodes; anything else is ours.
+        unknown = sorted(
+            name for name, ov in self._overrides.items()
+            if name not in self._specs and (ov.node_key != "/**" or ov.source == "command line")
+        )
+        if unknown:
+            name = unknown[0]
+            raise UsageError(
+                f"unknown parameter '{name}' (from {self._overrides[name].source}) for node "
+                f"'{self._name}'; accepted: {', '.join(sorted(self._specs))}"
+            )
+
+    # entities ------------------------------------------------------------------------------------
+    def create_publisher(self, msg_type: type, topic: str, qos: QoSProfile | int) -> Publisher:
+        pub = Publisher(self, msg_type, self.resolve_topic_name(topic), as_profile(qos))
+        self.publishers.append(pub)
+        self.context.announce()
+        return pub
+
+    def create_subscription(
+        self, msg_type: type, topic: str, callback: Callable[[Any], None], qos: QoSProfile | int,
+        *, raw: bool = False,
+    ) -> Subscription:
+        """Subscribe; with ``raw`` the callback gets ``(cdr_bytes, source_timestamp_ns)`` instead of a message."""
+        sub = Subscription(self, msg_type, self.resolve_topic_name(topic), callback, as_profile(qos), raw)
+        self.subscriptions.append(sub)
+        self.context.announce()
+        return sub
+
+    def create_timer(self, timer_period_sec: float, callback: Callable[[], None]) -> Timer:
+        timer = Timer(timer_period_sec, callback)
+        self.timers.append(timer)
+        return timer
+
+    def get_logger(self) -> logging.Logger:
+        return self._logger
+
+    def get_clock(self) -> Clock:
+        return self._clock
+
+    def destroy_node(self) -> None:
+        """Delete this node's readers, writers and timers and withdraw it from the ROS graph."""
+        for sub in self.subscriptions:
+            sub.destroy()
+        self.subscriptions.clear()
+        self.publishers.clear()
+        self.timers.clear()
+        if self in self.context.nodes:
+            self.context.nodes.remove(self)
+            if self.context.ok:
+                self.context.announce()
+
+
+def _make_logger(name: str, level: str) -> logging.Logger:
+    logger = logging.getLogger(f"ros{name.replace('/', '.')}")
+    if not logger.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter(f"[%(levelname)s] [%(created).3f] [{name.lstrip('/')}]: %(message)s"))
+        logger.addHandler(handler)
+        logger.propagate = False
+    logger.setLevel({"warn": "WARNING", "fatal": "CRITICAL"}.get(level, level.upper()))
+    return logger

@@ -1,0 +1,17 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>swarm_sim</name>
+  <version>0.1.0</version>
+  <description>World model of the swarm infiltration game (boids defenders, attacker kinematics, rules, scenarios) and the simulator node.</description>
+  <maintainer email="maintainers@swarm-infiltration.invalid">swarm-infiltration maintainers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>swarm_msgs_py</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

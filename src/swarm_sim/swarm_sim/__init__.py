@@ -1,0 +1,1 @@
+"""World model of the infiltration game (paper section 4) and the simulator node."""
