@@ -1,4 +1,4 @@
-"""ament_python setup for attacker_planner; `colcon build` and `ros2 run attacker_planner <exe>` use this file."""
+"""ament_python setup for attacker_planner, used by `colcon build` and `ros2 run attacker_planner <exe>`."""
 
 from setuptools import find_packages, setup
 
@@ -16,7 +16,7 @@ setup(
     zip_safe=True,
     maintainer="swarm-infiltration maintainers",
     maintainer_email="maintainers@swarm-infiltration.invalid",
-    description=open("package.xml").read().split("<description>")[1].split("</description>")[0],
+    description="Monte Carlo planner (HAS and DSS rollouts), naive potential-field planner and the planner node.",
     license="Apache-2.0",
     entry_points={"console_scripts": []},
 )

@@ -1,4 +1,4 @@
-"""ament_python setup for swarm_models; `colcon build` and `ros2 run swarm_models <exe>` use this file."""
+"""ament_python setup for swarm_models, used by `colcon build` and `ros2 run swarm_models <exe>`."""
 
 from setuptools import find_packages, setup
 
@@ -16,7 +16,10 @@ setup(
     zip_safe=True,
     maintainer="swarm-infiltration maintainers",
     maintainer_email="maintainers@swarm-infiltration.invalid",
-    description=open("package.xml").read().split("<description>")[1].split("</description>")[0],
+    description=(
+        "HAS (ellipse abstraction with ARIMA forecasting) and DSS (waypoint and boids-parameter "
+        "learning) swarm models and the model node."
+    ),
     license="Apache-2.0",
     entry_points={"console_scripts": []},
 )

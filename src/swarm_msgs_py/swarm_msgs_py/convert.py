@@ -34,7 +34,7 @@ class WorldArrays(NamedTuple):
     capture_radius: float
 
 
-class MalformedMessage(ValueError):
+class MalformedMessageError(ValueError):
     """A message whose arrays disagree in length or hold NaN/inf: to be dropped and counted."""
 
 
@@ -70,15 +70,15 @@ def pack_world_state(world: WorldArrays) -> Any:
 
 def _finite(name: str, values: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(values)):
-        raise MalformedMessage(f"{name} holds NaN or inf")
+        raise MalformedMessageError(f"{name} holds NaN or inf")
     return values
 
 
 def unpack_world_state(msg: Any) -> WorldArrays:
-    """Arrays of a WorldState message; raise :class:`MalformedMessage` if it is inconsistent."""
+    """Arrays of a WorldState message; raise :class:`MalformedMessageError` if it is inconsistent."""
     n = len(msg.defender_x)
     if not (len(msg.defender_y) == len(msg.defender_vx) == len(msg.defender_vy) == n):
-        raise MalformedMessage(
+        raise MalformedMessageError(
             f"defender arrays have lengths {n}, {len(msg.defender_y)}, {len(msg.defender_vx)}, "
             f"{len(msg.defender_vy)}; expected equal lengths"
         )
@@ -87,8 +87,16 @@ def unpack_world_state(msg: Any) -> WorldArrays:
     pos[:, 0], pos[:, 1] = msg.defender_x, msg.defender_y
     vel[:, 0], vel[:, 1] = msg.defender_vx, msg.defender_vy
     scalars = np.array(
-        [msg.attacker_x, msg.attacker_y, msg.attacker_vx, msg.attacker_vy, msg.target_x, msg.target_y,
-         msg.target_radius, msg.capture_radius]
+        [
+            msg.attacker_x,
+            msg.attacker_y,
+            msg.attacker_vx,
+            msg.attacker_vy,
+            msg.target_x,
+            msg.target_y,
+            msg.target_radius,
+            msg.capture_radius,
+        ]
     )
     _finite("defender positions", pos)
     _finite("defender velocities", vel)

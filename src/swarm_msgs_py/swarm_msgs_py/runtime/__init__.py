@@ -14,7 +14,17 @@ would use rclpy::
 """
 
 from swarm_msgs_py.runtime.arguments import RosArguments, UsageError, parse_ros_arguments
-from swarm_msgs_py.runtime.node import Clock, Node, Publisher, Subscription, Timer
+from swarm_msgs_py.runtime.node import (
+    Clock,
+    Context,
+    Node,
+    Publisher,
+    Subscription,
+    Time,
+    Timer,
+    init,
+    shutdown,
+)
 from swarm_msgs_py.runtime.parameters import ParameterDescriptor, ParameterSpec
 from swarm_msgs_py.runtime.qos import (
     QOS_BEST_EFFORT_LATEST,
@@ -24,9 +34,8 @@ from swarm_msgs_py.runtime.qos import (
     QOS_SENSOR_DATA,
     QoSProfile,
 )
-from swarm_msgs_py.runtime.node import Context, Time, init, shutdown
 from swarm_msgs_py.runtime.spin import run_node, spin, spin_once
-from swarm_msgs_py.runtime.types import message_type, serialize, deserialize
+from swarm_msgs_py.runtime.types import deserialize, message_type, serialize
 
 __all__ = [
     "QOS_BEST_EFFORT_LATEST",
@@ -35,6 +44,7 @@ __all__ = [
     "QOS_RELIABLE_LATEST",
     "QOS_SENSOR_DATA",
     "Clock",
+    "Context",
     "Node",
     "ParameterDescriptor",
     "ParameterSpec",
@@ -42,17 +52,16 @@ __all__ = [
     "QoSProfile",
     "RosArguments",
     "Subscription",
+    "Time",
     "Timer",
     "UsageError",
     "deserialize",
+    "init",
     "message_type",
     "parse_ros_arguments",
     "run_node",
     "serialize",
     "shutdown",
-    "init",
-    "Context",
-    "Time",
     "spin",
     "spin_once",
 ]

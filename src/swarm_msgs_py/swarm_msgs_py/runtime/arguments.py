@@ -73,7 +73,10 @@ def _ros_parser() -> _Parser:
     parser.add_argument("-r", "--remap", dest="remap", action=_Ordered, metavar="FROM:=TO")
     parser.add_argument("--params-file", dest="params_file", action=_Ordered, metavar="FILE")
     parser.add_argument(
-        "--log-level", dest="log_level", default="info", type=str.lower,
+        "--log-level",
+        dest="log_level",
+        default="info",
+        type=str.lower,
         choices=["debug", "info", "warn", "error", "fatal"],
     )
     return parser
@@ -117,15 +120,11 @@ def load_params_file(path: str) -> list[ParameterOverride]:
         line = f" at line {where.line + 1}" if where is not None else ""
         raise UsageError(f"--params-file {path!r}: not valid YAML{line}") from None
     if not isinstance(data, dict) or not data:
-        raise UsageError(
-            f"--params-file {path!r}: expected a mapping of node names to {{ros__parameters: {{...}}}}"
-        )
+        raise UsageError(f"--params-file {path!r}: expected a mapping of node names to {{ros__parameters: {{...}}}}")
     out = []
     for node_key, body in data.items():
         if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
-            raise UsageError(
-                f"--params-file {path!r}: entry {node_key!r} must contain a 'ros__parameters' mapping"
-            )
+            raise UsageError(f"--params-file {path!r}: entry {node_key!r} must contain a 'ros__parameters' mapping")
         out.extend(_flatten("", body["ros__parameters"], f"params file {path}", str(node_key)))
     return out
 

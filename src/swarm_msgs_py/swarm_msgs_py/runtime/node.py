@@ -15,16 +15,15 @@ import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
+# The raw-bytes take and write of the pinned cyclonedds: a malformed sample can then be dropped alone,
+# and recorded CDR can be replayed without decoding it.
+from cyclonedds._clayer import ddspy_take, ddspy_write
 from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy, Qos
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-
-# The raw-bytes take and write of the pinned cyclonedds: a malformed sample can then be dropped alone,
-# and recorded CDR can be replayed without decoding it.
-from cyclonedds._clayer import ddspy_take, ddspy_write
 
 from swarm_msgs_py.definitions import type_hash
 from swarm_msgs_py.runtime.arguments import RosArguments, UsageError, parse_ros_arguments, resolve_topic
@@ -50,9 +49,7 @@ class Context:
         self.discovery = discovery or discovery_from_env()
         xml = self.discovery.cyclonedds_xml()
         self._domain = Domain(self.discovery.domain_id, xml) if xml is not None else None
-        self.participant = DomainParticipant(
-            self.discovery.domain_id, qos=Qos(Policy.Userdata(data=b"enclave=/;"))
-        )
+        self.participant = DomainParticipant(self.discovery.domain_id, qos=Qos(Policy.Userdata(data=b"enclave=/;")))
         self.waitset = WaitSet(self.participant)
         self.nodes: list[Node] = []
         self._topics: dict[str, Topic] = {}
@@ -80,8 +77,7 @@ class Context:
         if existing is not None:
             if existing.data_type is not cls:
                 raise ValueError(
-                    f"topic {dds_name!r} already has type {ros_type_name(existing.data_type)}, "
-                    f"not {ros_type_name(cls)}"
+                    f"topic {dds_name!r} already has type {ros_type_name(existing.data_type)}, not {ros_type_name(cls)}"
                 )
             return existing
         self._topics[dds_name] = Topic(self.participant, dds_name, cls)
@@ -101,9 +97,7 @@ class Context:
             )
             for node in self.nodes
         ]
-        self._discovery_writer.write(
-            self._info_type(gid=self.gid(self.participant), node_entities_info_seq=nodes)
-        )
+        self._discovery_writer.write(self._info_type(gid=self.gid(self.participant), node_entities_info_seq=nodes))
 
     def shutdown(self) -> None:
         """Delete every DDS entity of this process (nodes first, then the participant)."""
@@ -171,8 +165,13 @@ class Subscription:
     """A DDS reader on ``rt/<topic>``; samples that fail to decode are dropped and counted, never raised."""
 
     def __init__(
-        self, node: Node, cls: type, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
-        raw: bool = False, dds_name: str | None = None,
+        self,
+        node: Node,
+        cls: type,
+        topic: str,
+        callback: Callable[..., None],
+        qos: QoSProfile,
+        raw: bool = False,
     ) -> None:
         self.msg_type = cls
         self.topic_name = topic
@@ -183,7 +182,8 @@ class Subscription:
         self.dropped = 0
         ctx = node.context
         self.reader = DataReader(
-            ctx.participant, ctx.topic(dds_name or f"rt{topic}", cls),
+            ctx.participant,
+            ctx.topic(f"rt{topic}", cls),
             qos=to_dds_qos(qos, _typehash_user_data(cls)),
         )
         self.condition = ReadCondition(self.reader, _ANY_STATE)
@@ -315,7 +315,9 @@ class Node:
         self._clock = Clock(sim_time=use_sim)
         if use_sim:
             self.create_subscription(
-                message_type("rosgraph_msgs/msg/Clock"), "/clock", self._clock.set_sim_time,
+                message_type("rosgraph_msgs/msg/Clock"),
+                "/clock",
+                self._clock.set_sim_time,
                 QoSProfile(depth=1),
             )
         self.context.announce()
@@ -335,7 +337,10 @@ class Node:
 
     # parameters -----------------------------------------------------------------------------------
     def declare_parameter(
-        self, name: str, value: Any = None, descriptor: ParameterDescriptor | None = None,
+        self,
+        name: str,
+        value: Any = None,
+        descriptor: ParameterDescriptor | None = None,
         kind: type | None = None,
     ) -> Any:
         """Declare a parameter and return its value (the override from the command line, else ``value``)."""
@@ -368,7 +373,8 @@ class Node:
         """Refuse parameters given for this node that it never declared (typos must not pass silently)."""
         # A wildcard entry of a shared params file may be meant for other nodes; anything else is ours.
         unknown = sorted(
-            name for name, ov in self._overrides.items()
+            name
+            for name, ov in self._overrides.items()
             if name not in self._specs and (ov.node_key != "/**" or ov.source == "command line")
         )
         if unknown:
@@ -386,8 +392,13 @@ class Node:
         return pub
 
     def create_subscription(
-        self, msg_type: type, topic: str, callback: Callable[[Any], None], qos: QoSProfile | int,
-        *, raw: bool = False,
+        self,
+        msg_type: type,
+        topic: str,
+        callback: Callable[[Any], None],
+        qos: QoSProfile | int,
+        *,
+        raw: bool = False,
     ) -> Subscription:
         """Subscribe; with ``raw`` the callback gets ``(cdr_bytes, source_timestamp_ns)`` instead of a message."""
         sub = Subscription(self, msg_type, self.resolve_topic_name(topic), callback, as_profile(qos), raw)

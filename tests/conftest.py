@@ -1,0 +1,63 @@
+"""Shared fixtures: a unique ROS_DOMAIN_ID per test (0-101), loopback-only discovery, condition waits."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+# Domains 0-101 as ARCHITECTURE.md asks; offset by the pid so that two test runs on one host rarely meet.
+_DOMAINS = itertools.cycle([(os.getpid() + k) % 100 + 1 for k in range(100)])
+
+
+@pytest.fixture
+def domain_id() -> int:
+    return next(_DOMAINS)
+
+
+@pytest.fixture
+def node_env(domain_id: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    env.pop("CYCLONEDDS_URI", None)
+    return env
+
+
+@pytest.fixture
+def context(domain_id: int):
+    from swarm_msgs_py.runtime import Context
+    from swarm_msgs_py.runtime.discovery import DiscoveryConfig
+
+    ctx = Context(args=[], discovery=DiscoveryConfig(domain_id, "LOCALHOST", ()))
+    yield ctx
+    ctx.shutdown()
+
+
+def spin_until(ctx, condition: Callable[[], bool], timeout: float = 20.0) -> bool:
+    """Spin ``ctx`` until ``condition()`` holds; False when ``timeout`` seconds pass first."""
+    from swarm_msgs_py.runtime import spin_once
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        if ctx.nodes:
+            spin_once(ctx.nodes[0], timeout_sec=0.01)
+        else:
+            time.sleep(0.01)
+    return condition()
+
+
+def start(cmd: list[str], env: dict[str, str], **kwargs) -> subprocess.Popen:
+    """Start a node executable from the installed console scripts (same interpreter as the tests)."""
+    exe = Path(sys.executable).parent / cmd[0]
+    return subprocess.Popen(
+        [str(exe), *cmd[1:]], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs
+    )
