@@ -66,7 +66,7 @@ def test_installed_executable_runs_as_ros2_run_finds_it(install_base, tmp_path):
         [
             "bash",
             "-c",
-            f"source {install_base}/setup.bash && python -c "
+            f"source {install_base}/setup.bash && {sys.executable} -c "
             "'import swarm_msgs_py.definitions as d; print(d.__file__); print(len(d.custom_type_names()))'",
         ],
         cwd=tmp_path,
@@ -75,5 +75,6 @@ def test_installed_executable_runs_as_ros2_run_finds_it(install_base, tmp_path):
         text=True,
         timeout=60,
     )
+    assert where.returncode == 0, where.stderr
     module, count = where.stdout.split()
     assert module.startswith(str(install_base)) and count == "4"
