@@ -1,0 +1,253 @@
+"""The hot loop of the project: one world tick of boids defenders and the attacker, compiled with numba.
+
+Implements ARCHITECTURE.md section 5 (paper section 4, reference-facts sections 2 and 5):
+
+1. flocking half-step, simultaneous for every defender, on neighbours with 0 < d < r:
+   separation = mean of unit(x_i - x_j)/d_ij within r_s, alignment = mean neighbour velocity within r_a,
+   cohesion = seek(mean neighbour position) within r_c, each a Reynolds steering force
+   limit(setMag(desired, max_speed) - v, max_steer); a = λ_s·sep + λ_a·ali + λ_c·coh;
+   v = limit(v + a, max_speed); x += v. The attacker has no flocking force: x += v.
+2. drive half-step: v = limit(v, drive_speed) + f; x += v, with f = m_w·unit(w_k - x) for defenders and the
+   commanded acceleration for the attacker.
+3. the shared waypoint index advances (cyclically) when any defender is within ``waypoint_radius`` of it.
+
+Neighbours are found with a uniform grid (a counting sort of the agents by cell), so a tick costs O(N·k) for
+k candidates nearby instead of O(N²). Every function works on a batch of B
+independent worlds, which is how DSS runs its n candidate simulations in one call (paper section 3.2.1).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from swarm_sim.params import PARAMETER_INDEX
+
+_RS, _RA, _RC, _WS, _WA, _WC, _MW, _VMAX, _FMAX, _VDRIVE = (
+    PARAMETER_INDEX[name]
+    for name in (
+        "separation_radius",
+        "alignment_radius",
+        "cohesion_radius",
+        "separation_weight",
+        "alignment_weight",
+        "cohesion_weight",
+        "waypoint_force",
+        "max_speed",
+        "max_steer",
+        "drive_speed",
+    )
+)
+_CELLS_PER_RADIUS = 2.0
+"""Grid cells per largest rule radius: smaller cells mean fewer candidates that are out of reach."""
+_REASSOCIATE = {"reassoc", "nsz", "contract", "arcp"}
+"""Fast-math flags of the neighbour sums: reassociation lets LLVM vectorize them (results stay deterministic).
+The kernels also use numpy's error model: a Python zero-division check in the inner loop would stop that."""
+
+
+@nb.njit(cache=True, inline="always")
+def _limit(x: float, y: float, m: float) -> tuple[float, float]:
+    n2 = x * x + y * y
+    if n2 > m * m:
+        s = m / math.sqrt(n2)
+        return x * s, y * s
+    return x, y
+
+
+@nb.njit(cache=True, inline="always")
+def _steer(dx: float, dy: float, vx: float, vy: float, vmax: float, fmax: float) -> tuple[float, float]:
+    """Reynolds steering: limit(setMag(desired, vmax) - v, fmax); setMag of a zero vector leaves it zero."""
+    n = math.sqrt(dx * dx + dy * dy)
+    if n > 0.0:
+        dx, dy = dx * vmax / n, dy * vmax / n
+    return _limit(dx - vx, dy - vy, fmax)
+
+
+@nb.njit(cache=True)
+def _grid(px: np.ndarray, py: np.ndarray, cell: float):
+    """Counting sort of points by grid cell: (order, starts, origin x, origin y, columns, rows)."""
+    n = px.shape[0]
+    x0, y0 = px.min(), py.min()
+    cols = int((px.max() - x0) / cell) + 1
+    rows = int((py.max() - y0) / cell) + 1
+    keys = np.empty(n, np.int64)
+    starts = np.zeros(cols * rows + 1, np.int64)
+    for i in range(n):
+        k = int((py[i] - y0) / cell) * cols + int((px[i] - x0) / cell)
+        keys[i] = k
+        starts[k + 1] += 1
+    for k in range(cols * rows):
+        starts[k + 1] += starts[k]
+    fill = starts[:-1].copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        order[fill[keys[i]]] = i
+        fill[keys[i]] += 1
+    return order, starts, x0, y0, cols, rows
+
+
+@nb.njit(cache=True, fastmath=_REASSOCIATE, error_model="numpy")
+def _flocking_accel(px, py, vx, vy, n_def, params, ax, ay):
+    """Flocking acceleration of the first ``n_def`` agents; agents beyond n_def are neighbours only.
+
+    Agents are sorted by grid cell (cells of r/2), so the candidates of one agent lie in a few contiguous
+    runs of the sorted arrays, one per grid row; the inner loop is branch-free, which lets LLVM vectorize it.
+    """
+    rs, ra, rc = params[_RS], params[_RA], params[_RC]
+    vmax, fmax = params[_VMAX], params[_FMAX]
+    rmax = max(rs, ra, rc)
+    m = px.shape[0]
+    if rmax <= 0.0 or m < 2:
+        ax[:n_def] = 0.0
+        ay[:n_def] = 0.0
+        return
+    cell = rmax / _CELLS_PER_RADIUS
+    extent = max(px.max() - px.min(), py.max() - py.min())
+    while (extent / cell + 1.0) ** 2 > max(4.0 * m, 256.0):  # a sparse world: fewer, larger cells
+        cell *= 2.0
+    reach = math.ceil(rmax / cell)
+    order, starts, x0, y0, cols, rows = _grid(px, py, cell)
+    sx, sy, ex, ey = px[order], py[order], vx[order], vy[order]
+    rs2, ra2, rc2 = rs * rs, ra * ra, rc * rc
+    for s in range(m):
+        i = order[s]
+        if i >= n_def:
+            continue
+        xi, yi = sx[s], sy[s]
+        ci = int((xi - x0) / cell)
+        ri = int((yi - y0) / cell)
+        c_lo, c_hi = max(ci - reach, 0), min(ci + reach, cols - 1)
+        sep_x = sep_y = ali_x = ali_y = coh_x = coh_y = 0.0
+        n_sep = n_ali = n_coh = 0.0
+        for r in range(max(ri - reach, 0), min(ri + reach + 1, rows)):
+            for j in range(starts[r * cols + c_lo], starts[r * cols + c_hi + 1]):
+                dx = xi - sx[j]
+                dy = yi - sy[j]
+                d2 = dx * dx + dy * dy
+                other = 1.0 if d2 > 0.0 else 0.0  # 0 < d: never oneself, nor an agent on the same spot
+                in_sep = other if d2 < rs2 else 0.0
+                in_ali = other if d2 < ra2 else 0.0
+                in_coh = other if d2 < rc2 else 0.0
+                w = in_sep / (d2 + (1.0 - other))  # unit(x_i - x_j) / d = (x_i - x_j) / d^2
+                sep_x += dx * w
+                sep_y += dy * w
+                n_sep += in_sep
+                ali_x += in_ali * ex[j]
+                ali_y += in_ali * ey[j]
+                n_ali += in_ali
+                coh_x += in_coh * sx[j]
+                coh_y += in_coh * sy[j]
+                n_coh += in_coh
+        fx = fy = 0.0
+        if n_sep > 0.0 and (sep_x != 0.0 or sep_y != 0.0):
+            gx, gy = _steer(sep_x / n_sep, sep_y / n_sep, vx[i], vy[i], vmax, fmax)
+            fx += params[_WS] * gx
+            fy += params[_WS] * gy
+        if n_ali > 0.0:
+            gx, gy = _steer(ali_x / n_ali, ali_y / n_ali, vx[i], vy[i], vmax, fmax)
+            fx += params[_WA] * gx
+            fy += params[_WA] * gy
+        if n_coh > 0.0:
+            gx, gy = _steer(coh_x / n_coh - xi, coh_y / n_coh - yi, vx[i], vy[i], vmax, fmax)
+            fx += params[_WC] * gx
+            fy += params[_WC] * gy
+        ax[i] = fx
+        ay[i] = fy
+
+
+@nb.njit(cache=True, error_model="numpy")
+def tick_batch(pos, vel, wp_index, waypoints, params, att_pos, att_vel, att_acc, see_attacker, waypoint_radius):
+    """Advance B worlds by one tick, in place.
+
+    Parameters
+    ----------
+    pos, vel : (B, N, 2) float64
+        Defender positions and velocities.
+    wp_index : (B,) int64
+        Shared waypoint index of each world.
+    waypoints : (K, 2) float64
+        Waypoints, common to the batch (K >= 1).
+    params : (B, P) float64
+        Boids parameters of each world, in ``PARAMETER_NAMES`` order.
+    att_pos, att_vel, att_acc : (B, 2) float64
+        Attacker state and commanded acceleration (already clipped by the caller).
+    see_attacker : bool
+        Whether defenders count the attacker as a flock-mate (the original game does).
+    waypoint_radius : float
+        A defender this close to the current waypoint advances the shared index.
+    """
+    batch, n = pos.shape[0], pos.shape[1]
+    px = np.empty(n + 1)
+    py = np.empty(n + 1)
+    qx = np.empty(n + 1)
+    qy = np.empty(n + 1)
+    ax = np.empty(n)
+    ay = np.empty(n)
+    n_wp = waypoints.shape[0]
+    for b in range(batch):
+        p = params[b]
+        for i in range(n):
+            px[i], py[i] = pos[b, i, 0], pos[b, i, 1]
+            qx[i], qy[i] = vel[b, i, 0], vel[b, i, 1]
+        m = n
+        if see_attacker and n > 0:
+            # The attacker joins the neighbour search only when it can be somebody's neighbour: a far
+            # attacker would only stretch the grid.
+            reach = max(p[_RS], p[_RA], p[_RC])
+            xa, ya = att_pos[b, 0], att_pos[b, 1]
+            if (px[:n].min() - reach < xa < px[:n].max() + reach) and (
+                py[:n].min() - reach < ya < py[:n].max() + reach
+            ):
+                px[n], py[n] = xa, ya
+                qx[n], qy[n] = att_vel[b, 0], att_vel[b, 1]
+                m = n + 1
+        _flocking_accel(px[:m], py[:m], qx[:m], qy[:m], n, p, ax, ay)
+        vmax, vdrive, mw = p[_VMAX], p[_VDRIVE], p[_MW]
+        wx, wy = waypoints[wp_index[b], 0], waypoints[wp_index[b], 1]
+        rw2 = waypoint_radius * waypoint_radius
+        reached = False
+        for i in range(n):
+            # 1. flocking half-step
+            ux, uy = _limit(qx[i] + ax[i], qy[i] + ay[i], vmax)
+            x, y = px[i] + ux, py[i] + uy
+            # 2. drive half-step towards the current waypoint
+            ux, uy = _limit(ux, uy, vdrive)
+            dx, dy = wx - x, wy - y
+            d = math.sqrt(dx * dx + dy * dy)
+            if d > 0.0:
+                ux += mw * dx / d
+                uy += mw * dy / d
+            x += ux
+            y += uy
+            pos[b, i, 0], pos[b, i, 1] = x, y
+            vel[b, i, 0], vel[b, i, 1] = ux, uy
+            if (wx - x) * (wx - x) + (wy - y) * (wy - y) <= rw2:
+                reached = True
+        if reached:
+            wp_index[b] = (wp_index[b] + 1) % n_wp
+        # the attacker: x += v, then v = limit(v, drive_speed) + u; x += v
+        vx_a, vy_a = att_vel[b, 0], att_vel[b, 1]
+        xa, ya = att_pos[b, 0] + vx_a, att_pos[b, 1] + vy_a
+        vx_a, vy_a = _limit(vx_a, vy_a, vdrive)
+        vx_a += att_acc[b, 0]
+        vy_a += att_acc[b, 1]
+        att_pos[b, 0], att_pos[b, 1] = xa + vx_a, ya + vy_a
+        att_vel[b, 0], att_vel[b, 1] = vx_a, vy_a
+
+
+@nb.njit(cache=True)
+def simulate_defenders(pos, vel, wp_index, waypoints, params, ticks, waypoint_radius, out):
+    """Advance B defender-only worlds by ``ticks`` ticks in place, writing positions per tick to ``out``.
+
+    ``out`` has shape (ticks, B, N, 2); the attacker is not part of these worlds (a model's view of the
+    swarm, whose future does not depend on the attacker's action).
+    """
+    batch = pos.shape[0]
+    att = np.zeros((batch, 2))
+    att_v = np.zeros((batch, 2))
+    att_a = np.zeros((batch, 2))
+    for t in range(ticks):
+        tick_batch(pos, vel, wp_index, waypoints, params, att, att_v, att_a, False, waypoint_radius)
+        out[t] = pos
