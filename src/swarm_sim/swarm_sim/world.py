@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from swarm_sim.params import BoidsParams
 from swarm_sim.scenario import TICKS_PER_SECOND, Scenario
 
 
-class Outcome(str, Enum):
+class Outcome(StrEnum):
     REACHED = "reached"
     CAPTURED = "captured"
     TIMEOUT = "timeout"
