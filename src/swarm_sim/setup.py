@@ -21,5 +21,5 @@ setup(
         "scenarios) and the simulator node."
     ),
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["simulator = swarm_sim.simulator_node:main"]},
 )

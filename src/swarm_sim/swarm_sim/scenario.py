@@ -20,6 +20,17 @@ from swarm_sim.params import BoidsParams
 TICKS_PER_SECOND = 60
 """Sim time: one tick is 1/60 s whatever the wall-clock rate (the original's frameRate(60))."""
 
+
+def tick_stamp_ns(tick: int) -> int:
+    """Sim time of a tick, in nanoseconds (the stamp of everything computed from that tick)."""
+    return tick * 1_000_000_000 // TICKS_PER_SECOND
+
+
+def stamp_tick(stamp_ns: int) -> int:
+    """The tick a sim-time stamp belongs to (inverse of :func:`tick_stamp_ns`)."""
+    return round(stamp_ns * TICKS_PER_SECOND / 1_000_000_000)
+
+
 BUILTIN_WAYPOINTS: dict[str, tuple[tuple[float, float], ...]] = {
     "hard": ((550.0, 535.0), (550.0, 485.0)),
     "medium": ((450.0, 550.0), (650.0, 500.0), (450.0, 405.0)),
@@ -121,15 +132,9 @@ def scenario_from_dict(data: Any, where: str, base: Scenario | None = None) -> S
             values[name] = point
     for name in _POSITIVE + _NON_NEGATIVE:
         if name in data:
-            value = data[name]
-            low_ok = value > 0 if name in _POSITIVE else value >= 0
-            _check(
-                where,
-                name,
-                value,
-                f"a finite number {'> 0' if name in _POSITIVE else '>= 0'}",
-                _number(value) and low_ok,
-            )
+            value, positive = data[name], name in _POSITIVE
+            in_range = _number(value) and (value > 0 if positive else value >= 0)
+            _check(where, name, value, f"a finite number {'> 0' if positive else '>= 0'}", in_range)
             values[name] = float(value)
     if "defenders_see_attacker" in data:
         value = data["defenders_see_attacker"]

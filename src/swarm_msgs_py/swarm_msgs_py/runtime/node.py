@@ -224,12 +224,14 @@ class Subscription:
 class Timer:
     """Calls ``callback`` every ``period`` seconds on absolute monotonic deadlines (start + k·period).
 
-    A late call does not shift later deadlines; deadlines missed entirely are skipped and counted in
-    ``overruns``. ``expected_call_time_ns`` and ``actual_call_time_ns`` describe the current call, as
-    rclpy's TimerInfo does.
+    A late call does not shift later deadlines. A deadline that has already passed when the previous call
+    returns is an overrun (counted in ``overruns``): it is skipped, as rclpy does, or with ``catch_up`` it is
+    still served at once, so that the number of calls keeps matching the elapsed time (a fixed-step
+    simulator must not drift). ``expected_call_time_ns`` and ``actual_call_time_ns`` describe the current
+    call, as rclpy's TimerInfo does.
     """
 
-    def __init__(self, period_s: float, callback: Callable[[], None]) -> None:
+    def __init__(self, period_s: float, callback: Callable[[], None], catch_up: bool = False) -> None:
         if not (period_s > 0 and math.isfinite(period_s)):
             raise ValueError(f"timer period {period_s!r} is invalid: expected a positive number of seconds")
         self.period_ns = round(period_s * 1e9)
@@ -239,6 +241,7 @@ class Timer:
         self.actual_call_time_ns = 0
         self.calls = 0
         self.overruns = 0
+        self.catch_up = catch_up
         self.cancelled = False
 
     def cancel(self) -> None:
@@ -255,8 +258,12 @@ class Timer:
         self.expected_call_time_ns = self.next_call_ns
         self.actual_call_time_ns = now_ns
         missed = (now_ns - self.next_call_ns) // self.period_ns
-        self.overruns += missed
-        self.next_call_ns += (missed + 1) * self.period_ns
+        if self.catch_up:  # late by a whole period: an overrun, served now all the same
+            self.overruns += missed > 0
+            self.next_call_ns += self.period_ns
+        else:
+            self.overruns += missed
+            self.next_call_ns += (missed + 1) * self.period_ns
         self.calls += 1
         self.callback()
         return True
@@ -406,8 +413,8 @@ class Node:
         self.context.announce()
         return sub
 
-    def create_timer(self, timer_period_sec: float, callback: Callable[[], None]) -> Timer:
-        timer = Timer(timer_period_sec, callback)
+    def create_timer(self, timer_period_sec: float, callback: Callable[[], None], *, catch_up: bool = False) -> Timer:
+        timer = Timer(timer_period_sec, callback, catch_up)
         self.timers.append(timer)
         return timer
 

@@ -1,0 +1,278 @@
+"""``ros2 run swarm_sim simulator`` (``swarm-sim``): the world, ticking on the wall clock (ARCHITECTURE.md 4-6).
+
+Every tick, on absolute monotonic deadlines (a late tick is served at once and counted as an overrun, so the
+simulation never drifts from the wall clock), the latest attacker command is applied (zero during the
+observation phase, or when it is older than ``cmd_timeout_s``), the world advances one tick and the state
+goes out on /clock and /swarm/state. Poses, markers and diagnostics are published in the slack between
+ticks, never delaying one. When the episode ends, the outcome stays latched on /episode/status for
+``linger_s`` and the node exits 0.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from swarm_msgs_py.convert import header, stamp_ns
+from swarm_msgs_py.diagnostics import OK, WARN, RollingStats, diagnostic_array
+from swarm_msgs_py.runtime import (
+    QOS_BEST_EFFORT_LATEST,
+    QOS_DEFAULT,
+    QOS_LATCHED,
+    QOS_RELIABLE_LATEST,
+    Node,
+    ParameterDescriptor,
+    ParameterSpec,
+    UsageError,
+    message_type,
+    run_node,
+)
+from swarm_sim import views
+from swarm_sim.params import PARAMETER_NAMES
+from swarm_sim.scenario import TICKS_PER_SECOND, ScenarioError, load_scenario, stamp_tick, tick_stamp_ns
+from swarm_sim.world import Outcome, World, reset, step
+
+Clock = message_type("rosgraph_msgs/msg/Clock")
+AccelStamped = message_type("geometry_msgs/msg/AccelStamped")
+EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
+WorldState = message_type("swarm_msgs/msg/WorldState")
+DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
+
+PHASES = {
+    None: EpisodeStatus.PHASE_RUNNING,
+    Outcome.REACHED: EpisodeStatus.PHASE_REACHED,
+    Outcome.CAPTURED: EpisodeStatus.PHASE_CAPTURED,
+    Outcome.TIMEOUT: EpisodeStatus.PHASE_TIMEOUT,
+}
+
+PARAMETERS = (
+    ParameterSpec("scenario", "medium", ParameterDescriptor("easy, medium, hard or a YAML scenario file")),
+    ParameterSpec("defenders", 60, ParameterDescriptor("number of defenders", from_value=0, to_value=100000)),
+    ParameterSpec("seed", 0, ParameterDescriptor("seed of the episode's random draws", from_value=0)),
+    ParameterSpec(
+        "rate_hz", 60.0, ParameterDescriptor("ticks per wall-clock second", from_value=1.0, to_value=10000.0)
+    ),
+    ParameterSpec("time_limit_s", 300.0, ParameterDescriptor("episode limit in sim time", from_value=0.01)),
+    ParameterSpec(
+        "cmd_timeout_s", 0.5, ParameterDescriptor("a command older than this counts as none", from_value=0.001)
+    ),
+    ParameterSpec(
+        "start_bearing_deg",
+        None,
+        ParameterDescriptor(
+            "attacker start bearing seen from the target (0 = +x); random when unset", from_value=-90.0, to_value=90.0
+        ),
+        float,
+    ),
+    ParameterSpec(
+        "observe_ticks", 0, ParameterDescriptor("ticks the attacker is held still while models observe", from_value=0)
+    ),
+    ParameterSpec(
+        "max_accel",
+        None,
+        ParameterDescriptor("clip of the commanded acceleration; scenario's when unset", from_value=0.0),
+        float,
+    ),
+    ParameterSpec("pose_rate_hz", 30.0, ParameterDescriptor("rate of the standard-type poses", from_value=0.0)),
+    ParameterSpec("markers_rate_hz", 10.0, ParameterDescriptor("rate of the RViz markers", from_value=0.0)),
+    ParameterSpec(
+        "expected_subscribers",
+        0,
+        ParameterDescriptor("tick 0 waits until /swarm/state has this many subscribers", from_value=0),
+    ),
+    ParameterSpec(
+        "start_timeout_s", 60.0, ParameterDescriptor("give up waiting for subscribers after this", from_value=0.0)
+    ),
+    ParameterSpec(
+        "linger_s", 1.0, ParameterDescriptor("keep the final status latched this long before exiting", from_value=0.0)
+    ),
+    *(
+        ParameterSpec(
+            f"boids.{name}", None, ParameterDescriptor(f"true {name}; scenario's when unset", from_value=0.0), float
+        )
+        for name in PARAMETER_NAMES
+    ),
+)
+
+
+class Simulator(Node):
+    """The infiltration game as a ROS node; the world itself is :mod:`swarm_sim.world`."""
+
+    def __init__(self) -> None:
+        super().__init__("simulator")
+        p = self.declare_parameters(PARAMETERS)
+        try:
+            scenario = load_scenario(p["scenario"])
+        except ScenarioError as exc:
+            raise UsageError(f"parameter 'scenario': {exc}") from None
+        boids = {name: p[f"boids.{name}"] for name in PARAMETER_NAMES if p[f"boids.{name}"] is not None}
+        self.scenario = replace(
+            scenario,
+            boids=scenario.boids.with_values(**boids),
+            max_accel=scenario.max_accel if p["max_accel"] is None else p["max_accel"],
+        )
+        self.p = p
+        self.time_limit_ticks = round(p["time_limit_s"] * TICKS_PER_SECOND)
+        self.world: World = reset(
+            self.scenario, p["defenders"], np.random.default_rng(p["seed"]), p["start_bearing_deg"]
+        )
+        self.state_pub = self.create_publisher(WorldState, "/swarm/state", QOS_RELIABLE_LATEST)
+        self.clock_pub = self.create_publisher(Clock, "/clock", QOS_BEST_EFFORT_LATEST)
+        self.status_pub = self.create_publisher(EpisodeStatus, "/episode/status", QOS_LATCHED)
+        self.poses_pub = self.create_publisher(views.PoseArray, "/swarm/defender_poses", QOS_DEFAULT)
+        self.attacker_pub = self.create_publisher(views.PoseStamped, "/attacker/pose", QOS_DEFAULT)
+        self.markers_pub = self.create_publisher(views.MarkerArray, "/visualization/markers", QOS_DEFAULT)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
+        self.create_subscription(AccelStamped, "/attacker/cmd_accel", self.on_command, QOS_RELIABLE_LATEST)
+        self.command = np.zeros(2)
+        self.command_received_ns: int | None = None
+        self.counts = {"commands_received": 0, "commands_dropped": 0, "ticks_without_command": 0}
+        self.jitter = RollingStats(TICKS_PER_SECOND * 10)
+        self.tick_cost = RollingStats(TICKS_PER_SECOND * 10)
+        self.started_ns = time.monotonic_ns()
+        self.tick_timer = None
+        self.ended_ns: int | None = None
+        self.last_phase: int | None = None
+        self.idle_due = {"poses": 0, "markers": 0, "diagnostics": 0}
+        self.idle_cost_ns = {"poses": 0, "markers": 0, "diagnostics": 0}
+        self.command_latency = RollingStats(TICKS_PER_SECOND * 10)
+        self.command_tick = 0
+        self.publish_status()
+        self.start_timer = self.create_timer(0.01, self.wait_for_start)
+
+    # commands -------------------------------------------------------------------------------------------------
+    def on_command(self, msg: Any) -> None:
+        accel = np.array([msg.accel.linear.x, msg.accel.linear.y])
+        if not np.all(np.isfinite(accel)):
+            self.counts["commands_dropped"] += 1
+            return
+        self.counts["commands_received"] += 1
+        self.command = accel
+        self.command_received_ns = time.monotonic_ns()
+        self.command_tick = stamp_tick(stamp_ns(msg.header))
+
+    def current_command(self, now_ns: int) -> np.ndarray:
+        if self.world.tick < self.p["observe_ticks"]:
+            return np.zeros(2)
+        if self.command_received_ns is None or now_ns - self.command_received_ns > self.p["cmd_timeout_s"] * 1e9:
+            self.counts["ticks_without_command"] += 1
+            return np.zeros(2)
+        self.command_latency.add(self.world.tick - self.command_tick)
+        return self.command
+
+    # ticking ---------------------------------------------------------------------------------------------------
+    def wait_for_start(self) -> None:
+        """Tick 0 waits until the expected subscribers are matched, so that nobody gets a head start."""
+        if self.tick_timer is not None or self.ended_ns is not None:
+            return
+        if self.state_pub.get_subscription_count() >= self.p["expected_subscribers"]:
+            self.start_timer.cancel()
+            self.tick_timer = self.create_timer(1.0 / self.p["rate_hz"], self.tick, catch_up=True)
+            self.started_ns = time.monotonic_ns()
+            self.publish_state()
+        elif time.monotonic_ns() - self.started_ns > self.p["start_timeout_s"] * 1e9:
+            self.get_logger().error(
+                f"only {self.state_pub.get_subscription_count()} of {self.p['expected_subscribers']} "
+                f"subscribers of /swarm/state after {self.p['start_timeout_s']:g} s; giving up"
+            )
+            self.context.request_stop(1)
+
+    def sim_stamp_ns(self) -> int:
+        return tick_stamp_ns(self.world.tick)
+
+    def publish_state(self) -> None:
+        stamp = self.sim_stamp_ns()
+        self.clock_pub.publish(Clock(clock=header(stamp).stamp))
+        self.state_pub.publish(views.world_state(self.world, self.scenario, stamp))
+
+    def tick(self) -> None:
+        if self.ended_ns is not None:
+            if time.monotonic_ns() - self.ended_ns >= self.p["linger_s"] * 1e9:
+                self.context.request_stop(0)
+            return
+        timer = self.tick_timer
+        t0 = time.monotonic_ns()
+        self.jitter.add((timer.actual_call_time_ns - timer.expected_call_time_ns) / 1e6)
+        self.world = step(self.world, self.current_command(t0), self.scenario, self.time_limit_ticks)
+        self.publish_state()
+        self.tick_cost.add((time.monotonic_ns() - t0) / 1e6)
+        if self.world.outcome is not None or self.phase() != self.last_phase or self.world.tick % 60 == 0:
+            self.publish_status()
+        if self.world.outcome is not None:
+            self.ended_ns = time.monotonic_ns()
+            self.publish_diagnostics()
+            self.get_logger().info(
+                f"episode over: {self.world.outcome.value} at tick {self.world.tick} ({self.world.elapsed_s:.2f} s)"
+            )
+            return
+        self.idle_work(timer)
+
+    def idle_work(self, timer: Any) -> None:
+        """Poses, markers and diagnostics, each only when it fits before the next tick's deadline."""
+        rates = {"poses": self.p["pose_rate_hz"], "markers": self.p["markers_rate_hz"], "diagnostics": 1.0}
+        jobs = {"poses": self.publish_poses, "markers": self.publish_markers, "diagnostics": self.publish_diagnostics}
+        for name, rate in rates.items():
+            now = time.monotonic_ns()
+            if rate <= 0 or now < self.idle_due[name]:
+                continue
+            if timer.next_call_ns - now < 2 * self.idle_cost_ns[name]:
+                continue  # not enough slack left in this tick: try after the next one
+            jobs[name]()
+            self.idle_cost_ns[name] = time.monotonic_ns() - now
+            self.idle_due[name] = max(self.idle_due[name] + int(1e9 / rate), now)
+
+    # outputs --------------------------------------------------------------------------------------------------
+    def phase(self) -> int:
+        if self.world.outcome is None and self.world.tick < self.p["observe_ticks"]:
+            return EpisodeStatus.PHASE_OBSERVING
+        if self.world.outcome is None and self.tick_timer is None:
+            return EpisodeStatus.PHASE_OBSERVING
+        return PHASES[self.world.outcome]
+
+    def publish_status(self) -> None:
+        self.last_phase = self.phase()
+        self.status_pub.publish(
+            EpisodeStatus(
+                header=header(self.sim_stamp_ns()),
+                phase=self.last_phase,
+                tick=self.world.tick,
+                elapsed_s=self.world.elapsed_s,
+                outcome=self.world.outcome.value if self.world.outcome else "",
+            )
+        )
+
+    def publish_poses(self) -> None:
+        stamp = self.sim_stamp_ns()
+        self.poses_pub.publish(views.defender_poses(self.world, stamp))
+        self.attacker_pub.publish(views.attacker_pose(self.world, stamp))
+
+    def publish_markers(self) -> None:
+        self.markers_pub.publish(views.world_markers(self.world, self.scenario, self.sim_stamp_ns()))
+
+    def publish_diagnostics(self) -> None:
+        timer = self.tick_timer
+        elapsed = (time.monotonic_ns() - self.started_ns) / 1e9
+        values: dict[str, Any] = {
+            "tick": self.world.tick,
+            "rate_hz_target": self.p["rate_hz"],
+            "rate_hz_achieved": timer.calls / elapsed if timer and elapsed > 0 else 0.0,
+            "overruns": timer.overruns if timer else 0,
+            **self.jitter.summary("jitter_ms"),
+            **self.tick_cost.summary("tick_cost_ms"),
+            **self.command_latency.summary("command_latency_ticks"),
+            **self.counts,
+        }
+        level = WARN if values["overruns"] or self.counts["commands_dropped"] else OK
+        self.diag_pub.publish(diagnostic_array(self.sim_stamp_ns(), "simulator: ticks", values, level))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(Simulator, prog="simulator", description=__doc__.splitlines()[0], parameters=PARAMETERS, args=args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,96 @@
+"""The world in messages: the swarm_msgs/WorldState snapshot, and standard-type views for ROS tools and other
+robots (geometry_msgs poses with orientation = heading, visualization_msgs markers for RViz and Foxglove)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from swarm_msgs_py.convert import WorldArrays, header, pack_world_state
+from swarm_msgs_py.runtime import message_type
+from swarm_sim.scenario import Scenario
+from swarm_sim.world import World
+
+PoseArray = message_type("geometry_msgs/msg/PoseArray")
+PoseStamped = message_type("geometry_msgs/msg/PoseStamped")
+Pose = message_type("geometry_msgs/msg/Pose")
+Point = message_type("geometry_msgs/msg/Point")
+Quaternion = message_type("geometry_msgs/msg/Quaternion")
+Vector3 = message_type("geometry_msgs/msg/Vector3")
+ColorRGBA = message_type("std_msgs/msg/ColorRGBA")
+Marker = message_type("visualization_msgs/msg/Marker")
+MarkerArray = message_type("visualization_msgs/msg/MarkerArray")
+
+
+def world_arrays(world: World, scenario: Scenario, stamp_ns: int) -> WorldArrays:
+    return WorldArrays(
+        tick=world.tick,
+        stamp_ns=stamp_ns,
+        defender_pos=world.defender_pos,
+        defender_vel=world.defender_vel,
+        attacker_pos=world.attacker_pos,
+        attacker_vel=world.attacker_vel,
+        target=np.array(scenario.target),
+        target_radius=scenario.target_radius,
+        capture_radius=scenario.capture_radius,
+    )
+
+
+def world_state(world: World, scenario: Scenario, stamp_ns: int) -> Any:
+    return pack_world_state(world_arrays(world, scenario, stamp_ns))
+
+
+def _poses(pos: np.ndarray, vel: np.ndarray) -> list[Any]:
+    half = np.arctan2(vel[:, 1], vel[:, 0]) / 2.0
+    return [
+        Pose(position=Point(x=x, y=y), orientation=Quaternion(z=z, w=w))
+        for x, y, z, w in zip(
+            pos[:, 0].tolist(), pos[:, 1].tolist(), np.sin(half).tolist(), np.cos(half).tolist(), strict=True
+        )
+    ]
+
+
+def defender_poses(world: World, stamp_ns: int) -> Any:
+    """geometry_msgs/PoseArray of the defenders (orientation = heading, about +z)."""
+    return PoseArray(header=header(stamp_ns), poses=_poses(world.defender_pos, world.defender_vel))
+
+
+def attacker_pose(world: World, stamp_ns: int) -> Any:
+    """geometry_msgs/PoseStamped of the attacker."""
+    return PoseStamped(header=header(stamp_ns), pose=_poses(world.attacker_pos[None], world.attacker_vel[None])[0])
+
+
+def _marker(
+    stamp_ns: int, ns: str, kind: int, scale: float, rgba: tuple[float, float, float, float], points: np.ndarray
+) -> Any:
+    return Marker(
+        header=header(stamp_ns),
+        ns=ns,
+        id=0,
+        type=kind,
+        action=Marker.ADD,
+        pose=Pose(orientation=Quaternion(w=1.0)),
+        scale=Vector3(x=scale, y=scale, z=scale),
+        color=ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]),
+        points=[Point(x=x, y=y) for x, y in np.asarray(points).reshape(-1, 2).tolist()],
+    )
+
+
+def world_markers(world: World, scenario: Scenario, stamp_ns: int) -> Any:
+    """Defenders, attacker, target and true waypoints as a MarkerArray (frame "world", pixels)."""
+    return MarkerArray(
+        markers=[
+            _marker(stamp_ns, "defenders", Marker.SPHERE_LIST, 6.0, (0.1, 0.7, 0.2, 1.0), world.defender_pos),
+            _marker(stamp_ns, "attacker", Marker.SPHERE_LIST, 8.0, (0.9, 0.1, 0.1, 1.0), world.attacker_pos),
+            _marker(
+                stamp_ns,
+                "target",
+                Marker.CUBE_LIST,
+                2 * scenario.target_radius,
+                (1.0, 0.4, 0.7, 0.8),
+                np.array(scenario.target),
+            ),
+            _marker(stamp_ns, "waypoints", Marker.CUBE_LIST, 8.0, (0.8, 0.0, 0.0, 0.6), scenario.waypoint_array),
+        ]
+    )

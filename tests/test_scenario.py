@@ -1,0 +1,68 @@
+"""Built-in scenarios and user scenario files; malformed or out-of-range files name the offending field."""
+
+import pytest
+
+from swarm_sim.scenario import BUILTIN_WAYPOINTS, ScenarioError, load_scenario
+
+
+def test_builtin_scenarios_use_the_original_dss_waypoints():
+    assert load_scenario("hard").waypoints == ((550.0, 535.0), (550.0, 485.0))
+    assert len(load_scenario("medium").waypoints) == 3 and len(load_scenario("easy").waypoints) == 4
+    easy = load_scenario("easy")
+    assert (easy.target, easy.target_radius, easy.capture_radius, easy.spawn) == (
+        (550.0, 500.0),
+        10.0,
+        6.0,
+        (450.0, 510.0),
+    )
+    assert easy.boids.separation_radius == 30.0 and easy.defenders_see_attacker
+
+
+def test_scenario_file_sets_every_field(tmp_path):
+    path = tmp_path / "ring.yaml"
+    path.write_text(
+        "name: ring\nwaypoints: [[100, 100], [200, 100.5]]\ntarget: [150, 150]\ntarget_radius: 12\n"
+        "capture_radius: 4\nspawn: [120, 120]\ndefenders_see_attacker: false\n"
+        "boids: {separation_radius: 25, waypoint_force: 0.05}\n"
+    )
+    scenario = load_scenario(str(path))
+    assert scenario.name == "ring" and scenario.waypoints == ((100.0, 100.0), (200.0, 100.5))
+    assert (scenario.target, scenario.target_radius, scenario.capture_radius) == ((150.0, 150.0), 12.0, 4.0)
+    assert not scenario.defenders_see_attacker
+    assert (scenario.boids.separation_radius, scenario.boids.waypoint_force, scenario.boids.alignment_radius) == (
+        25.0,
+        0.05,
+        70.0,
+    )
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("waypoints: []\n", "field 'waypoints' = [] is invalid: expected a non-empty list of [x, y] pairs"),
+        ("waypoints: [[1, 2, 3]]\n", "field 'waypoints'"),
+        ("target: [1, 2]\n", "field 'waypoints' = None is invalid"),
+        (
+            "waypoints: [[1, 2]]\ncapture_radius: -1\n",
+            "field 'capture_radius' = -1 is invalid: expected a finite number > 0",
+        ),
+        ("waypoints: [[1, 2]]\ntarget: [1, .nan]\n", "field 'target'"),
+        ("waypoints: [[1, 2]]\nspeed: 3\n", "field 'speed' = 3 is invalid: expected a known field"),
+        ("waypoints: [[1, 2]]\nboids: {separation_radius: fast}\n", "field 'boids.separation_radius' = 'fast'"),
+        ("waypoints: [[1, 2]]\nboids: {radius: 3}\n", "field 'boids.radius' = 3 is invalid: expected a boids"),
+        ("waypoints: [[1, 2]]\ndefenders_see_attacker: 2\n", "field 'defenders_see_attacker' = 2"),
+        ("- just a list\n", "expected a mapping of scenario fields"),
+        ("waypoints: [unclosed\n", "not valid YAML"),
+    ],
+)
+def test_bad_scenario_files_name_the_field(tmp_path, text, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(str(path))
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_unknown_scenario_name():
+    with pytest.raises(ScenarioError, match="expected one of " + ", ".join(BUILTIN_WAYPOINTS)):
+        load_scenario("insane")
