@@ -3,13 +3,14 @@
 Every tick, on absolute monotonic deadlines (a late tick is served at once and counted as an overrun, so the
 simulation never drifts from the wall clock), the latest attacker command is applied (zero during the
 observation phase, or when it is older than ``cmd_timeout_s``), the world advances one tick and the state
-goes out on /clock and /swarm/state. Poses, markers and diagnostics are published in the slack between
+goes out on /clock and /swarm/state. Poses, markers, diagnostics and garbage collection run in the slack between
 ticks, never delaying one. When the episode ends, the outcome stays latched on /episode/status for
 ``linger_s`` and the node exits 0.
 """
 
 from __future__ import annotations
 
+import gc
 import sys
 import time
 from dataclasses import replace
@@ -137,12 +138,24 @@ class Simulator(Node):
         self.tick_timer = None
         self.ended_ns: int | None = None
         self.last_phase: int | None = None
-        self.idle_due = {"poses": 0, "markers": 0, "diagnostics": 0}
-        self.idle_cost_ns = {"poses": 0, "markers": 0, "diagnostics": 0}
+        self.idle_due = dict.fromkeys(("poses", "markers", "diagnostics", "young_garbage", "old_garbage"), 0)
+        self.idle_cost_ns = dict.fromkeys(self.idle_due, 0)
         self.command_latency = RollingStats(TICKS_PER_SECOND * 10)
         self.command_tick = 0
+        self.warm_up()
         self.publish_status()
         self.start_timer = self.create_timer(0.01, self.wait_for_start)
+
+    def warm_up(self) -> None:
+        """Load the compiled kernel and build each message once, so that the first ticks are not late."""
+        stamp = self.sim_stamp_ns()
+        step(self.world, np.zeros(2), self.scenario, self.time_limit_ticks)
+        for build in (
+            lambda: views.world_state(self.world, self.scenario, stamp),
+            lambda: views.defender_poses(self.world, stamp),
+            lambda: views.world_markers(self.world, self.scenario, stamp),
+        ):
+            build().serialize()
 
     # commands -------------------------------------------------------------------------------------------------
     def on_command(self, msg: Any) -> None:
@@ -171,6 +184,10 @@ class Simulator(Node):
             return
         if self.state_pub.get_subscription_count() >= self.p["expected_subscribers"]:
             self.start_timer.cancel()
+            # The garbage collector runs in the slack between ticks (idle_work), not at random inside one.
+            gc.collect()
+            gc.freeze()
+            gc.disable()
             self.tick_timer = self.create_timer(1.0 / self.p["rate_hz"], self.tick, catch_up=True)
             self.started_ns = time.monotonic_ns()
             self.publish_state()
@@ -212,9 +229,21 @@ class Simulator(Node):
         self.idle_work(timer)
 
     def idle_work(self, timer: Any) -> None:
-        """Poses, markers and diagnostics, each only when it fits before the next tick's deadline."""
-        rates = {"poses": self.p["pose_rate_hz"], "markers": self.p["markers_rate_hz"], "diagnostics": 1.0}
-        jobs = {"poses": self.publish_poses, "markers": self.publish_markers, "diagnostics": self.publish_diagnostics}
+        """Poses, markers, diagnostics and garbage collection, each only when it fits before the next deadline."""
+        rates = {
+            "poses": self.p["pose_rate_hz"],
+            "markers": self.p["markers_rate_hz"],
+            "diagnostics": 1.0,
+            "young_garbage": self.p["rate_hz"],
+            "old_garbage": 0.2,
+        }
+        jobs = {
+            "poses": self.publish_poses,
+            "markers": self.publish_markers,
+            "diagnostics": self.publish_diagnostics,
+            "young_garbage": lambda: gc.collect(0),
+            "old_garbage": gc.collect,
+        }
         for name, rate in rates.items():
             now = time.monotonic_ns()
             if rate <= 0 or now < self.idle_due[name]:
