@@ -18,5 +18,5 @@ setup(
     maintainer_email="maintainers@swarm-infiltration.invalid",
     description="Monte Carlo planner (HAS and DSS rollouts), naive potential-field planner and the planner node.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["planner = attacker_planner.planner_node:main"]},
 )

@@ -21,5 +21,5 @@ setup(
         "learning) swarm models and the model node."
     ),
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["model = swarm_models.model_node:main"]},
 )

@@ -112,3 +112,47 @@ def unpack_world_state(msg: Any) -> WorldArrays:
         target_radius=float(scalars[6]),
         capture_radius=float(scalars[7]),
     )
+
+
+class EllipseSeries(NamedTuple):
+    """An EllipseForecast as arrays: ``observed`` is (5,) and ``forecast`` (T, 5), columns xc, yc, a, b, θ;
+    forecast row i is the ellipse predicted for tick ``source_tick + i + 1``."""
+
+    source_tick: int
+    stamp_ns: int
+    observed: np.ndarray
+    forecast: np.ndarray
+
+
+def pack_ellipse_forecast(series: EllipseSeries) -> Any:
+    obs = [float(v) for v in series.observed]
+    f = np.asarray(series.forecast, dtype=np.float64).reshape(-1, 5)
+    return EllipseForecast(
+        header=header(series.stamp_ns),
+        source_tick=int(series.source_tick),
+        observed_xc=obs[0],
+        observed_yc=obs[1],
+        observed_a=obs[2],
+        observed_b=obs[3],
+        observed_theta=obs[4],
+        xc=f[:, 0].tolist(),
+        yc=f[:, 1].tolist(),
+        a=f[:, 2].tolist(),
+        b=f[:, 3].tolist(),
+        theta=f[:, 4].tolist(),
+    )
+
+
+def unpack_ellipse_forecast(msg: Any) -> EllipseSeries:
+    """Arrays of an EllipseForecast; raise :class:`MalformedMessageError` if inconsistent or non-finite."""
+    columns = (msg.xc, msg.yc, msg.a, msg.b, msg.theta)
+    if len({len(c) for c in columns}) != 1:
+        raise MalformedMessageError(f"forecast arrays have lengths {[len(c) for c in columns]}; expected equal")
+    forecast = _finite("forecast", np.array(columns, dtype=np.float64).reshape(5, -1).T.copy())
+    observed = _finite(
+        "observed ellipse",
+        np.array([msg.observed_xc, msg.observed_yc, msg.observed_a, msg.observed_b, msg.observed_theta]),
+    )
+    if np.any(forecast[:, 2:4] < 0) or np.any(observed[2:4] < 0):
+        raise MalformedMessageError("ellipse semi-axes must not be negative")
+    return EllipseSeries(int(msg.source_tick), stamp_ns(msg.header), observed, forecast)

@@ -1,0 +1,28 @@
+"""The naive potential-field attacker (paper section 4.2.2), the baseline: it moves from tick 0."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def naive_accel(
+    attacker_pos,
+    target,
+    defender_pos,
+    attraction: float = 0.5,
+    repulsion_weight: float = 2.0,
+    repulsion_radius: float = 30.0,
+) -> np.ndarray:
+    """Naive potential field (paper 4.2.2): attraction of magnitude ``attraction`` towards the target plus,
+    for each defender within ``repulsion_radius``, λ_s·unit(x - d)/|x - d| away from it."""
+    to_target = np.asarray(target, float) - attacker_pos
+    dist = math.hypot(*to_target)
+    accel = to_target * (attraction / dist) if dist > 0 else np.zeros(2)
+    if len(defender_pos):
+        away = attacker_pos - defender_pos
+        d = np.linalg.norm(away, axis=1)
+        near = (d > 0) & (d < repulsion_radius)
+        accel = accel + repulsion_weight * np.sum(away[near] / d[near, None] ** 2, axis=0)
+    return accel

@@ -1,0 +1,200 @@
+"""``ros2 run attacker_planner planner`` (``swarm-planner``): decides the attacker's acceleration.
+
+``planner:=naive`` (paper 4.2.2) acts from tick 0. ``planner:=has`` and ``planner:=dss`` hold the attacker
+still while the episode is observing, then replan at once from the newest state after every cycle (paper
+3.3), with the newest HAS ellipse forecast or DSS estimate. A model output that is missing or more than
+``stale_ticks`` older than the state makes the cycle fall back to naive (counted on /diagnostics). Every
+command is stamped with the stamp of the state it was computed from.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from attacker_planner.montecarlo import MonteCarloPlanner
+from attacker_planner.naive import naive_accel
+from swarm_msgs_py.convert import (
+    MalformedMessageError,
+    SwarmEstimate,
+    WorldState,
+    header,
+    unpack_ellipse_forecast,
+    unpack_world_state,
+)
+from swarm_msgs_py.diagnostics import OK, WARN, RollingStats, diagnostic_array
+from swarm_msgs_py.runtime import (
+    QOS_DEFAULT,
+    QOS_LATCHED,
+    QOS_RELIABLE_LATEST,
+    Node,
+    ParameterDescriptor,
+    ParameterSpec,
+    message_type,
+    run_node,
+)
+from swarm_sim.params import BoidsParams
+from swarm_sim.world import simulate_swarm
+
+AccelStamped = message_type("geometry_msgs/msg/AccelStamped")
+EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
+EllipseForecast = message_type("swarm_msgs/msg/EllipseForecast")
+DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
+
+PARAMETERS = (
+    ParameterSpec("planner", "naive", ParameterDescriptor("decision method", choices=("naive", "has", "dss"))),
+    ParameterSpec("seed", 0, ParameterDescriptor("seed of the sampled actions", from_value=0)),
+    ParameterSpec("rollouts", 300, ParameterDescriptor("|V|, sampled actions per plan", from_value=1)),
+    ParameterSpec("horizon", 800, ParameterDescriptor("h, ticks per rollout", from_value=1)),
+    ParameterSpec("action_magnitude", 0.1, ParameterDescriptor("|v| of Monte Carlo actions", from_value=0.0)),
+    ParameterSpec("naive_accel", 0.5, ParameterDescriptor("naive attraction m_w (and its clip)", from_value=0.0)),
+    ParameterSpec(
+        "collision_margin",
+        None,
+        ParameterDescriptor("DSS rollout collision distance; the capture radius when unset", from_value=0.0),
+        float,
+    ),
+    ParameterSpec(
+        "stale_ticks", 120, ParameterDescriptor("model output older than this falls back to naive", from_value=1)
+    ),
+)
+
+
+class PlannerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("planner")
+        p = self.declare_parameters(PARAMETERS)
+        self.p = p
+        self.kind = p["planner"]
+        self.mc = MonteCarloPlanner(
+            np.random.default_rng(p["seed"]), p["rollouts"], p["horizon"], p["action_magnitude"]
+        )
+        self.cmd = self.create_publisher(AccelStamped, "/attacker/cmd_accel", QOS_RELIABLE_LATEST)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
+        self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST)
+        self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED)
+        if self.kind == "has":
+            self.create_subscription(EllipseForecast, "/swarm_model/ellipses", self.on_model, QOS_RELIABLE_LATEST)
+        elif self.kind == "dss":
+            self.create_subscription(SwarmEstimate, "/swarm_model/estimate", self.on_model, QOS_RELIABLE_LATEST)
+        self.state: Any = None
+        self.model: Any = None
+        self.phase = EpisodeStatus.PHASE_OBSERVING
+        self.planned_tick = -1
+        self.counts = {"decisions": 0, "naive_fallbacks": 0, "states_dropped": 0, "model_dropped": 0}
+        self.cycle = RollingStats(300)
+        self.started = time.monotonic()
+        self.create_timer(0.001, self.decide)
+        self.create_timer(1.0, self.publish_diagnostics)
+
+    def on_state(self, msg: Any) -> None:
+        try:
+            self.state = unpack_world_state(msg)
+        except MalformedMessageError:
+            self.counts["states_dropped"] += 1
+
+    def on_status(self, msg: Any) -> None:
+        self.phase = msg.phase
+
+    def on_model(self, msg: Any) -> None:
+        try:
+            self.model = _forecast(msg) if self.kind == "has" else _estimate(msg)
+        except MalformedMessageError:
+            self.counts["model_dropped"] += 1
+
+    def decide(self) -> None:
+        """One decision from the newest state (each state is planned from at most once)."""
+        world = self.state
+        if world is None or world.tick == self.planned_tick:
+            return
+        self.planned_tick = world.tick
+        t0 = time.perf_counter()
+        if self.kind != "naive" and self.phase == EpisodeStatus.PHASE_OBSERVING:
+            accel = np.zeros(2)
+        else:
+            accel = self.plan(world)
+        msg = AccelStamped(header=header(world.stamp_ns))
+        msg.accel.linear.x, msg.accel.linear.y = float(accel[0]), float(accel[1])
+        self.cmd.publish(msg)
+        self.counts["decisions"] += 1
+        self.cycle.add((time.perf_counter() - t0) * 1e3)
+
+    def plan(self, world: Any) -> np.ndarray:
+        model = self.model
+        if self.kind == "naive" or model is None or world.tick - model["tick"] > self.p["stale_ticks"]:
+            if self.kind != "naive":
+                self.counts["naive_fallbacks"] += 1
+            accel = naive_accel(world.attacker_pos, world.target, world.defender_pos, self.p["naive_accel"])
+            norm = np.hypot(*accel)
+            return accel * (self.p["naive_accel"] / norm) if norm > self.p["naive_accel"] else accel
+        horizon = self.p["horizon"]
+        if self.kind == "has":
+            ahead = world.tick - model["tick"]  # the forecast starts at its source tick
+            index = np.clip(np.arange(ahead, ahead + horizon), 0, len(model["forecast"]) - 1)
+            plan = self.mc.plan_has(
+                world.attacker_pos, world.attacker_vel, world.target, world.target_radius, model["forecast"][index]
+            )
+        else:
+            defenders = simulate_swarm(
+                world.defender_pos, world.defender_vel, model["current"], model["waypoints"], model["params"], horizon
+            )[:, 0]
+            margin = self.p["collision_margin"]
+            plan = self.mc.plan_dss(
+                world.attacker_pos,
+                world.attacker_vel,
+                world.target,
+                world.target_radius,
+                defenders,
+                world.capture_radius if margin is None else margin,
+            )
+        return plan.action
+
+    def publish_diagnostics(self) -> None:
+        elapsed = time.monotonic() - self.started
+        values = {
+            "planner": self.kind,
+            **self.counts,
+            "decisions_per_s": self.counts["decisions"] / elapsed,
+            **self.cycle.summary("cycle_ms"),
+        }
+        level = WARN if self.counts["naive_fallbacks"] or self.counts["states_dropped"] else OK
+        stamp = self.state.stamp_ns if self.state is not None else 0
+        self.diag_pub.publish(diagnostic_array(stamp, f"planner: {self.kind}", values, level))
+
+
+def _forecast(msg: Any) -> dict[str, Any]:
+    series = unpack_ellipse_forecast(msg)
+    if len(series.forecast) == 0:
+        raise MalformedMessageError("EllipseForecast without forecast")
+    return {"tick": series.source_tick, "forecast": series.forecast}
+
+
+def _estimate(msg: Any) -> dict[str, Any]:
+    """A SwarmEstimate as what DSS rollouts need; inconsistent or non-finite estimates are malformed."""
+    names, values = list(msg.parameter_names), np.asarray(msg.parameter_values, dtype=np.float64)
+    wps = np.column_stack([msg.waypoint_x, msg.waypoint_y]) if len(msg.waypoint_x) == len(msg.waypoint_y) else None
+    if (
+        len(names) != len(values)
+        or wps is None
+        or len(wps) == 0
+        or not np.all(np.isfinite(values))
+        or not np.all(np.isfinite(wps))
+    ):
+        raise MalformedMessageError("SwarmEstimate arrays are inconsistent or not finite")
+    try:
+        params = BoidsParams().with_values(**dict(zip(names, values.tolist(), strict=True)))
+    except TypeError:
+        raise MalformedMessageError(f"unknown boids parameter in {names}") from None
+    current = msg.current_waypoint if 0 <= msg.current_waypoint < len(wps) else 0
+    return {"tick": msg.source_tick, "params": params, "waypoints": wps, "current": current}
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(PlannerNode, prog="planner", description=__doc__.splitlines()[0], parameters=PARAMETERS, args=args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""DSS: on-line boids-parameter learning by simulation (paper section 3.2.1) on top of the learned waypoints.
+
+Each iteration, for each learned parameter p^i, n parameter vectors are drawn with p^i uniform in its range
+and the others at their current estimates; each is simulated for e ticks from the state observed e ticks
+ago (with the estimated waypoints and current waypoint) and compared, defender by defender, with the
+positions observed now (Euclidean error). Per defender, a quadratic is fitted to (p^i value, error) and
+x~ - α·f'(x~) is that defender's new estimate; the new estimate is their mean, clamped to the range.
+All n·m simulations of an iteration run as one batch of the world kernel.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swarm_models.waypoints import current_waypoint, simplify
+from swarm_sim.params import PARAMETER_INDEX, BoidsParams
+from swarm_sim.world import simulate_swarm
+
+RANGES = {"separation_radius": (20.0, 60.0), "alignment_radius": (50.0, 90.0), "cohesion_radius": (50.0, 90.0)}
+"""Parameter ranges of paper section 4.2.2, in pixels."""
+RELAXATION = 0.25
+"""Share of the way from the estimate to this iteration's fitted minimum that one iteration moves."""
+VARIANTS = {
+    "dss1": (("separation_radius",), 1.0),
+    "dss3": (("separation_radius", "alignment_radius", "cohesion_radius"), 0.9),
+}
+"""Learned parameters and decay per iteration of the step rate of DSS-1 and DSS-3 (paper: 0.9 for DSS-3)."""
+
+
+@dataclass
+class WaypointLearner:
+    """Centroid samples every ``every`` ticks until ``observe_ticks``, then W~ = simplify(M)."""
+
+    observe_ticks: int = 1000
+    every: int = 10
+    beta_deg: float = 10.0
+    samples_: list = field(default_factory=list)
+    waypoints_: np.ndarray | None = None
+
+    def observe(self, positions: np.ndarray, tick: int) -> None:
+        if self.waypoints_ is not None:
+            return
+        if tick % self.every == 0 and tick < self.observe_ticks:
+            self.samples_.append(positions.mean(axis=0))
+        if tick >= self.observe_ticks and len(self.samples_) >= 2:
+            self.waypoints_ = simplify(np.array(self.samples_), self.beta_deg)
+
+    def current(self, positions: np.ndarray, velocities: np.ndarray) -> int:
+        """Current waypoint of the swarm, from its centroid and mean heading (paper 3.2.2)."""
+        return current_waypoint(self.waypoints_, positions.mean(axis=0), velocities.mean(axis=0))
+
+
+@dataclass
+class ParameterLearner:
+    """Learns ``learned`` boids parameters; the others stay at ``fixed`` (the paper fixes them to the algorithm's
+    known values). ``estimate_`` starts uniformly random in each range (seeded ``rng``)."""
+
+    learned: tuple[str, ...]
+    rng: np.random.Generator
+    decay: float = 1.0
+    horizon: int = 20
+    simulations: int = 20
+    fixed: BoidsParams = field(default_factory=BoidsParams)
+    waypoint_radius: float = 5.0
+    local_draws: int = 7
+    min_rate: float = 0.05
+    estimate_: dict[str, float] = field(default_factory=dict)
+    rates_: dict[str, float] = field(default_factory=dict)
+    iteration_: int = 0
+    error_: float = float("nan")
+
+    def __post_init__(self) -> None:
+        for name in self.learned:
+            low, high = RANGES[name]
+            self.estimate_[name] = float(self.rng.uniform(low, high))
+            self.rates_[name] = RELAXATION
+
+    def params(self) -> BoidsParams:
+        return self.fixed.with_values(**self.estimate_)
+
+    def _update(self, name: str, x: np.ndarray, errors: np.ndarray) -> float:
+        """New estimate of one parameter from its n draws ``x`` and their (n, defenders) errors.
+
+        The error of a defender against r_s is V-shaped with a sharp minimum at the true value and a plateau
+        elsewhere, so one quadratic over the whole range (the paper's fit) has its vertex near the middle of
+        the range, wherever the truth is. Our fit is local: per defender, a quadratic through the draws
+        nearest the best draw of this iteration; its vertex (clipped to those draws) is that defender's
+        target, and the estimate relaxes towards the defenders' mean target at rate ``relaxation``.
+        """
+        best = x[np.argmin(errors.mean(axis=1))]
+        near = np.argsort(np.abs(x - best))[: self.local_draws]
+        xs = x[near]
+        design = np.column_stack([np.ones(len(xs)), xs, xs * xs])
+        coef, *_ = np.linalg.lstsq(design, errors[near], rcond=None)  # (3, defenders): one fit per defender
+        convex = coef[2] > 1e-12
+        vertex = np.where(convex, -coef[1] / np.where(convex, 2.0 * coef[2], 1.0), best)
+        target = float(np.clip(vertex, xs.min(), xs.max()).mean())
+        current = self.estimate_[name]
+        step = self.rates_[name] * (target - current)
+        self.rates_[name] = max(self.rates_[name] * self.decay, self.min_rate)
+        low, high = RANGES[name]
+        return float(np.clip(current + step, low, high))
+
+    def iterate(self, start_pos, start_vel, end_pos, waypoints, waypoint_index) -> None:
+        """One learning iteration from the state ``horizon`` ticks ago to the positions observed now."""
+        base = self.params().as_array()
+        n, m = self.simulations, len(self.learned)
+        batch = np.tile(base, (m * n, 1))
+        draws = np.empty((m, n))
+        for i, name in enumerate(self.learned):
+            low, high = RANGES[name]
+            draws[i] = self.rng.uniform(low, high, n)
+            batch[i * n : (i + 1) * n, PARAMETER_INDEX[name]] = draws[i]
+        final = simulate_swarm(
+            start_pos, start_vel, waypoint_index, waypoints, batch, self.horizon, self.waypoint_radius
+        )[-1]
+        errors = np.linalg.norm(final - end_pos[None], axis=2).reshape(m, n, -1)  # (m, n, defenders)
+        for i, name in enumerate(self.learned):
+            self.estimate_[name] = self._update(name, draws[i], errors[i])
+        self.error_ = float(errors.mean())
+        self.iteration_ += 1
+
+
+@dataclass
+class DSSModel:
+    """DSS learner: ``observe`` every state; after the observation phase, ``iterate`` learns parameters."""
+
+    variant: str
+    seed: int = 0
+    observe_ticks: int = 1000
+    horizon: int = 20
+    simulations: int = 20
+    waypoints: WaypointLearner = field(init=False)
+    learner: ParameterLearner = field(init=False)
+    states_: deque = field(init=False)
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"DSS variant {self.variant!r} is invalid: expected one of {', '.join(VARIANTS)}")
+        learned, decay = VARIANTS[self.variant]
+        self.waypoints = WaypointLearner(self.observe_ticks)
+        self.learner = ParameterLearner(
+            learned, np.random.default_rng(self.seed), decay, self.horizon, self.simulations
+        )
+        self.states_ = deque(maxlen=4 * self.horizon)
+
+    def observe(self, tick: int, positions: np.ndarray, velocities: np.ndarray) -> None:
+        self.waypoints.observe(positions, tick)
+        if not self.states_ or tick > self.states_[-1][0]:
+            self.states_.append((tick, positions, velocities))
+
+    def ready(self) -> bool:
+        return self.waypoints.waypoints_ is not None and len(self.waypoints.waypoints_) >= 1
+
+    def iterate(self) -> bool:
+        """One parameter-learning iteration on the newest state; False when there is nothing to learn from."""
+        if not self.ready() or not self.states_:
+            return False
+        tick, end_pos, _ = self.states_[-1]
+        start = next((s for s in self.states_ if s[0] == tick - self.horizon), None)
+        if start is None or len(end_pos) == 0:
+            return False
+        _, pos, vel = start
+        index = self.waypoints.current(pos, vel)
+        self.learner.iterate(pos, vel, end_pos, self.waypoints.waypoints_, index)
+        return True
+
+    def current_waypoint(self) -> int:
+        if not self.ready() or not self.states_:
+            return -1
+        _, pos, vel = self.states_[-1]
+        return self.waypoints.current(pos, vel) if len(pos) else -1

@@ -1,0 +1,218 @@
+"""Forecasting the ellipse parameters with ARIMA and the paper's order-switch rule (HAS, paper section 3.1).
+
+One time series per ellipse parameter (xc, yc, a, b, θ), sampled every ``sample_every`` ticks. Each series
+has an order list l = (o, o') (o = (2,1,3), o' = (2,0,3)); l₁'s forecast is checked against the observed
+window, and when its mean or standard deviation differs by more than t_μ or t_σ (relative), l₂ is run too
+and the list is swapped; when l₁ failed on σ its forecast is kept if l₂'s is even worse on σ or on μ,
+otherwise l₂'s is used.
+
+Real time is the point, so statsmodels' ARIMA is driven incrementally:
+- new samples are filtered into the current results (``ARIMAResults.extend``, no refit);
+- one series per update is refitted, warm-started from its previous parameters with a few iterations,
+  on a bounded window of the history;
+- the other order of a series is brought up to date only when the switch rule needs it
+  (``ARIMAResults.apply`` of its last parameters to the window).
+A fit or forecast that fails, or gives non-finite values, is counted and falls back to the series' last good
+model or, with none, to a constant-velocity forecast; it never raises.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from statsmodels.tsa.arima.model import ARIMA
+
+from swarm_models.ellipse import Ellipse, chi2_scale, fit_ellipse
+
+PARAMETERS = Ellipse._fields
+ORDER_O = (2, 1, 3)
+ORDER_O_PRIME = (2, 0, 3)
+
+
+def _quiet(fn, *args, **kwargs):
+    """statsmodels warns about convergence and start values at every warm refit; those are expected here."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return fn(*args, **kwargs)
+
+
+def deltas(observed: np.ndarray, forecast: np.ndarray) -> tuple[float, float]:
+    """(Δμ, Δσ): relative differences of mean and standard deviation, forecast against observation.
+
+    The mean difference is relative to |mean| of the observation, but never to less than its standard
+    deviation (an angle near 0 rad would otherwise switch on noise).
+    """
+    mu, sd = float(np.mean(observed)), float(np.std(observed))
+    scale_mu = max(abs(mu), sd, 1e-9)
+    return abs(float(np.mean(forecast)) - mu) / scale_mu, abs(float(np.std(forecast)) - sd) / max(sd, 1e-9)
+
+
+@dataclass
+class SeriesForecaster:
+    """ARIMA forecasting of one series with the order list and switch rule; counters for /diagnostics."""
+
+    orders: list[tuple[int, int, int]] = field(default_factory=lambda: [ORDER_O, ORDER_O_PRIME])
+    t_mu: float = 0.15
+    t_sigma: float = 0.40
+    refit_iterations: int = 5
+    results_: dict[tuple, Any] = field(default_factory=dict)
+    seen_: dict[tuple, int] = field(default_factory=dict)
+    switches_: int = 0
+    failures_: int = 0
+    last_forecast_: np.ndarray | None = None
+
+    def _fit(self, order: tuple, window: np.ndarray, total: int) -> None:
+        previous = self.results_.get(order)
+        kwargs = {"method_kwargs": {"maxiter": self.refit_iterations}} if previous is not None else {}
+        start = previous.params if previous is not None else None
+        self.results_[order] = _quiet(ARIMA(window, order=order).fit, start_params=start, cov_type="none", **kwargs)
+        self.seen_[order] = total
+
+    def _synced(self, order: tuple, history: np.ndarray, window: np.ndarray) -> Any:
+        """Results of ``order`` that have seen the whole history (extend with what is new, or re-apply)."""
+        total = len(history)
+        results = self.results_.get(order)
+        if results is None:
+            self._fit(order, window, total)
+        elif self.seen_[order] < total:
+            new = history[self.seen_[order] :]
+            if len(new) <= len(window) // 2:
+                self.results_[order] = _quiet(results.extend, new)
+            else:
+                self.results_[order] = _quiet(results.apply, window)
+            self.seen_[order] = total
+        return self.results_[order]
+
+    def refit(self, history: np.ndarray, window: np.ndarray) -> None:
+        """Warm refit of the active order on the window (keeps the last good model if it fails)."""
+        try:
+            self._fit(self.orders[0], window, len(history))
+        except Exception:
+            self.failures_ += 1
+
+    def _forecast(self, order: tuple, history: np.ndarray, window: np.ndarray, steps: int) -> np.ndarray | None:
+        try:
+            values = np.asarray(_quiet(self._synced(order, history, window).forecast, steps), dtype=np.float64)
+        except Exception:
+            self.failures_ += 1
+            return None
+        if not np.all(np.isfinite(values)):
+            self.failures_ += 1
+            return None
+        return values
+
+    def forecast(self, history: np.ndarray, window: np.ndarray, steps: int) -> np.ndarray:
+        """Forecast ``steps`` samples ahead with the switch rule; never raises."""
+        first = self._forecast(self.orders[0], history, window, steps)
+        chosen = first
+        d1 = deltas(window, first) if first is not None else (np.inf, np.inf)
+        if d1[0] > self.t_mu or d1[1] > self.t_sigma:
+            second = self._forecast(self.orders[1], history, window, steps)
+            self.orders.reverse()
+            self.switches_ += 1
+            if second is not None:
+                d2 = deltas(window, second)
+                # paper 3.1: when l1 failed on σ, l1 is kept if l2 is even worse on σ or on μ
+                keep_first = first is not None and d1[1] > self.t_sigma and (d2[1] > d1[1] or d2[0] > d1[0])
+                chosen = first if keep_first else second
+        if chosen is None:
+            chosen = self._fallback(history, steps)
+        self.last_forecast_ = chosen
+        return chosen
+
+    def _fallback(self, history: np.ndarray, steps: int) -> np.ndarray:
+        """Constant velocity from the last two samples (or constant, with one)."""
+        slope = history[-1] - history[-2] if len(history) > 1 else 0.0
+        return history[-1] + slope * np.arange(1, steps + 1)
+
+
+@dataclass
+class EllipseForecaster:
+    """HAS learner: ``update(positions, tick)`` with each observed state, ``predict(ticks)`` for the planner.
+
+    Learned state: ``history_`` (the sampled ellipse parameters, one row per sample), ``sample_ticks_``,
+    ``series_`` (one :class:`SeriesForecaster` per parameter) and ``forecast_`` (the last forecast, one row
+    per future sample).
+    """
+
+    confidence: float = 0.999955
+    sample_every: int = 10
+    window: int = 60
+    min_samples: int = 30
+    horizon_ticks: int = 800
+    t_mu: float = 0.15
+    t_sigma: float = 0.40
+    history_limit: int = 100_000
+    history_: deque = field(default_factory=deque)
+    sample_ticks_: deque = field(default_factory=deque)
+    series_: list[SeriesForecaster] = field(default_factory=list)
+    forecast_: np.ndarray | None = None
+    forecast_tick_: int = -1
+    updates_: int = 0
+
+    def __post_init__(self) -> None:
+        self.c_prime_ = chi2_scale(self.confidence)
+        self.series_ = [SeriesForecaster(t_mu=self.t_mu, t_sigma=self.t_sigma) for _ in PARAMETERS]
+        self.history_ = deque(maxlen=self.history_limit)
+        self.sample_ticks_ = deque(maxlen=self.history_limit)
+
+    @property
+    def steps(self) -> int:
+        return -(-self.horizon_ticks // self.sample_every)
+
+    def observe(self, positions: np.ndarray, tick: int) -> Ellipse:
+        """The observed ellipse of a state; it joins the series when ``tick`` is on the sampling grid."""
+        previous = self.history_[-1][4] if self.history_ else None
+        ellipse = fit_ellipse(positions, self.c_prime_, previous)
+        if tick % self.sample_every == 0 and (not self.sample_ticks_ or tick > self.sample_ticks_[-1]):
+            self.history_.append(np.array(ellipse))
+            self.sample_ticks_.append(tick)
+        return ellipse
+
+    def ready(self) -> bool:
+        return len(self.history_) >= self.min_samples
+
+    def update(self) -> bool:
+        """Forecast every parameter from the samples so far (refitting one series per call, round robin).
+
+        Returns False while there are too few samples to forecast.
+        """
+        if not self.ready() or self.forecast_tick_ == self.sample_ticks_[-1]:
+            return False
+        history = np.array(self.history_)
+        window = history[-self.window :]
+        refit = self.updates_ % len(PARAMETERS)
+        rows = []
+        for k, series in enumerate(self.series_):
+            if k == refit and series.results_:
+                series.refit(history[:, k], window[:, k])
+            rows.append(series.forecast(history[:, k], window[:, k], self.steps))
+        forecast = np.column_stack(rows)
+        forecast[:, 2:4] = np.clip(forecast[:, 2:4], 0.5, None)  # semi-axes stay positive
+        self.forecast_ = forecast
+        self.forecast_tick_ = self.sample_ticks_[-1]
+        self.updates_ += 1
+        return True
+
+    def predict(self, ticks: int | None = None) -> np.ndarray:
+        """Per-tick ellipses for ticks 1..``ticks`` after the last sample, shape (ticks, 5): the forecast
+        samples interpolated linearly, starting from the last observed sample."""
+        ticks = self.horizon_ticks if ticks is None else ticks
+        if self.forecast_ is None:
+            raise RuntimeError("no forecast yet: call update() once ready()")
+        knots = np.vstack([self.history_[-1], self.forecast_])
+        grid = np.arange(len(knots)) * self.sample_every
+        wanted = np.arange(1, ticks + 1)
+        return np.column_stack([np.interp(wanted, grid, knots[:, k]) for k in range(len(PARAMETERS))])
+
+    @property
+    def switches_(self) -> int:
+        return sum(s.switches_ for s in self.series_)
+
+    @property
+    def failures_(self) -> int:
+        return sum(s.failures_ for s in self.series_)

@@ -1,0 +1,178 @@
+"""``ros2 run swarm_models model`` (``swarm-model``): learns the swarm on-line and publishes the model.
+
+``model:=has`` publishes /swarm_model/ellipses (EllipseForecast) after every new sample of the ellipse
+series (paper 3.1); ``model:=dss1`` / ``dss3`` publishes /swarm_model/estimate (SwarmEstimate) after every
+learning iteration (paper 3.2). Each cycle starts from the newest state; all states are kept in a deep
+reader queue, so the learners never miss one while a cycle runs. Cycle times, fit failures and order
+switches go to /diagnostics.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from swarm_models.dss import DSSModel
+from swarm_models.forecast import EllipseForecaster
+from swarm_msgs_py.convert import (
+    EllipseSeries,
+    MalformedMessageError,
+    SwarmEstimate,
+    WorldState,
+    header,
+    pack_ellipse_forecast,
+    unpack_world_state,
+)
+from swarm_msgs_py.diagnostics import OK, WARN, RollingStats, diagnostic_array
+from swarm_msgs_py.runtime import (
+    QOS_DEFAULT,
+    QOS_RELIABLE_LATEST,
+    Node,
+    ParameterDescriptor,
+    ParameterSpec,
+    QoSProfile,
+    message_type,
+    run_node,
+)
+from swarm_sim.scenario import tick_stamp_ns
+
+EllipseForecast = message_type("swarm_msgs/msg/EllipseForecast")
+DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
+STATE_QUEUE = QoSProfile(depth=256)
+"""Deep enough to hold every state that arrives while a learning cycle runs."""
+
+PARAMETERS = (
+    ParameterSpec("model", "has", ParameterDescriptor("swarm model", choices=("has", "dss1", "dss3"))),
+    ParameterSpec("seed", 0, ParameterDescriptor("seed of DSS's random draws", from_value=0)),
+    ParameterSpec("observe_ticks", 1000, ParameterDescriptor("DSS waypoint-learning phase l, ticks", from_value=1)),
+    ParameterSpec("horizon_ticks", 800, ParameterDescriptor("HAS forecast length (the planner's h)", from_value=10)),
+    ParameterSpec(
+        "confidence",
+        0.999955,
+        ParameterDescriptor("HAS ellipse confidence (chi2, 2 dof)", from_value=0.5, to_value=0.99999999),
+    ),
+    ParameterSpec("window", 60, ParameterDescriptor("HAS refit window, samples", from_value=10)),
+    ParameterSpec("t_mu", 0.15, ParameterDescriptor("HAS switch threshold on the mean", from_value=0.0)),
+    ParameterSpec("t_sigma", 0.40, ParameterDescriptor("HAS switch threshold on the std", from_value=0.0)),
+    ParameterSpec("simulations", 20, ParameterDescriptor("DSS n", from_value=2)),
+    ParameterSpec("sim_horizon", 20, ParameterDescriptor("DSS e, ticks", from_value=1)),
+)
+
+
+class ModelNode(Node):
+    def __init__(self) -> None:
+        super().__init__("swarm_model")
+        p = self.declare_parameters(PARAMETERS)
+        self.kind = p["model"]
+        if self.kind == "has":
+            self.has = EllipseForecaster(
+                confidence=p["confidence"],
+                window=p["window"],
+                horizon_ticks=p["horizon_ticks"],
+                t_mu=p["t_mu"],
+                t_sigma=p["t_sigma"],
+            )
+            self.out = self.create_publisher(EllipseForecast, "/swarm_model/ellipses", QOS_RELIABLE_LATEST)
+        else:
+            self.dss = DSSModel(
+                self.kind,
+                seed=p["seed"],
+                observe_ticks=p["observe_ticks"],
+                horizon=p["sim_horizon"],
+                simulations=p["simulations"],
+            )
+            self.out = self.create_publisher(SwarmEstimate, "/swarm_model/estimate", QOS_RELIABLE_LATEST)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
+        self.create_subscription(WorldState, "/swarm/state", self.on_state, STATE_QUEUE)
+        self.latest: Any = None
+        self.dropped = 0
+        self.cycle = RollingStats(300)
+        self.cycles = 0
+        self.create_timer(0.002, self.run_cycle)
+        self.create_timer(1.0, self.publish_diagnostics)
+
+    def on_state(self, msg: Any) -> None:
+        try:
+            world = unpack_world_state(msg)
+        except MalformedMessageError:
+            self.dropped += 1
+            return
+        self.latest = world
+        if self.kind == "has":
+            if len(world.defender_pos) >= 2:
+                self.has.observe(world.defender_pos, world.tick)
+        else:
+            self.dss.observe(world.tick, world.defender_pos, world.defender_vel)
+
+    def run_cycle(self) -> None:
+        if self.latest is None:
+            return
+        t0 = time.perf_counter()
+        done = self.has_cycle() if self.kind == "has" else self.dss_cycle()
+        if done:
+            self.cycle.add((time.perf_counter() - t0) * 1e3)
+            self.cycles += 1
+
+    def has_cycle(self) -> bool:
+        if not self.has.update():
+            return False
+        tick = self.has.forecast_tick_
+        self.out.publish(
+            pack_ellipse_forecast(
+                EllipseSeries(tick, tick_stamp_ns(tick), np.asarray(self.has.history_[-1]), self.has.predict())
+            )
+        )
+        return True
+
+    def dss_cycle(self) -> bool:
+        if not self.dss.iterate():
+            return False
+        learner = self.dss.learner
+        wps = self.dss.waypoints.waypoints_
+        tick = self.dss.states_[-1][0]
+        self.out.publish(
+            SwarmEstimate(
+                header=header(tick_stamp_ns(tick)),
+                source_tick=tick,
+                parameter_names=list(learner.estimate_),
+                parameter_values=[float(v) for v in learner.estimate_.values()],
+                waypoint_x=wps[:, 0].tolist(),
+                waypoint_y=wps[:, 1].tolist(),
+                current_waypoint=self.dss.current_waypoint(),
+                iteration=learner.iteration_,
+                fit_error=learner.error_ if np.isfinite(learner.error_) else 0.0,
+            )
+        )
+        return True
+
+    def publish_diagnostics(self) -> None:
+        values: dict[str, Any] = {
+            "model": self.kind,
+            "cycles": self.cycles,
+            "states_dropped": self.dropped,
+            **self.cycle.summary("cycle_ms"),
+        }
+        if self.kind == "has":
+            values.update(
+                fit_failures=self.has.failures_, order_switches=self.has.switches_, samples=len(self.has.history_)
+            )
+        else:
+            values.update(
+                iteration=self.dss.learner.iteration_,
+                fit_error=self.dss.learner.error_,
+                **{f"estimate.{k}": v for k, v in self.dss.learner.estimate_.items()},
+            )
+        level = WARN if self.dropped or values.get("fit_failures", 0) else OK
+        stamp = tick_stamp_ns(self.latest.tick) if self.latest is not None else 0
+        self.diag_pub.publish(diagnostic_array(stamp, f"swarm_model: {self.kind}", values, level))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ModelNode, prog="model", description=__doc__.splitlines()[0], parameters=PARAMETERS, args=args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
