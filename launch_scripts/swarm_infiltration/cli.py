@@ -1,0 +1,155 @@
+"""``swarm-infiltration``: run an episode, replay or report a recording.
+
+    swarm-infiltration run [--planner naive|has|dss1|dss3] [--scenario easy|medium|hard|FILE] [--defenders N]
+                           [--seed N] [--record FILE] [--rate-hz R] [--time-limit-s T] [--json]
+    swarm-infiltration replay FILE [--rate R]
+    swarm-infiltration report FILE [--json] [--png OUT]
+
+Exit status: 0 when the command ran (whatever the episode's outcome), 2 for usage errors, 1 when a node
+failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from swarm_infiltration.launcher import PLANNERS, Episode, EpisodeConfig, EpisodeFailed
+from swarm_sim.scenario import ScenarioError, load_scenario
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _positive(kind):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if value < 0 or (kind is float and value == 0):
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is out of range: expected a {'positive' if kind is float else 'non-negative'} number"
+            )
+        return value
+
+    return parse
+
+
+def _assignment(text: str) -> str:
+    if ":=" not in text or text.startswith(":="):
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected NAME:=VALUE")
+    return text
+
+
+def parser() -> argparse.ArgumentParser:
+    top = _Parser(prog="swarm-infiltration", description=__doc__.splitlines()[0])
+    sub = top.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    run = sub.add_parser("run", help="run one episode as a node graph and print its outcome")
+    run.add_argument("--scenario", default="medium", help="easy, medium, hard or a YAML scenario file (medium)")
+    run.add_argument("--defenders", type=_positive(int), default=60, help="number of defenders (60)")
+    run.add_argument("--planner", choices=PLANNERS, default="naive", help="attacker (naive)")
+    run.add_argument("--seed", type=_positive(int), default=0, help="episode seed (0)")
+    run.add_argument("--record", metavar="FILE", help="record the episode to this MCAP file")
+    run.add_argument("--rate-hz", type=_positive(float), default=60.0, help="simulator ticks per second (60)")
+    run.add_argument("--time-limit-s", type=_positive(float), default=300.0, help="sim-time limit (300)")
+    run.add_argument("--start-bearing-deg", type=float, help="attacker start bearing in [-90, 90] (random)")
+    run.add_argument("--domain-id", type=_positive(int), help="ROS_DOMAIN_ID of the episode (from the environment)")
+    run.add_argument("--log-dir", type=Path, help="folder for the nodes' logs (a temporary folder)")
+    for node in ("sim", "model", "planner"):
+        run.add_argument(
+            f"--{node}-param",
+            action="append",
+            default=[],
+            type=_assignment,
+            metavar="NAME:=VALUE",
+            help=f"extra parameter for the {node} node (repeatable)",
+        )
+    run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    replay = sub.add_parser("replay", help="republish a recording with its original timing")
+    replay.add_argument("file")
+    replay.add_argument("--rate", type=_positive(float), default=1.0, help="speed factor (1.0)")
+    replay.add_argument("--domain-id", type=_positive(int))
+    report = sub.add_parser("report", help="outcome, timings and model quality of a recording")
+    report.add_argument("file")
+    report.add_argument("--json", action="store_true")
+    report.add_argument("--png", metavar="OUT", help="draw the run to this PNG file")
+    return top
+
+
+def run_command(args: argparse.Namespace) -> int:
+    try:
+        load_scenario(args.scenario)
+    except ScenarioError as exc:
+        print(f"swarm-infiltration run: error: --scenario: {exc}", file=sys.stderr)
+        return 2
+    if args.start_bearing_deg is not None and not -90.0 <= args.start_bearing_deg <= 90.0:
+        print(
+            f"swarm-infiltration run: error: --start-bearing-deg {args.start_bearing_deg:g} is out of range: "
+            "expected [-90, 90]",
+            file=sys.stderr,
+        )
+        return 2
+    if args.record and not Path(args.record).resolve().parent.is_dir():
+        print(f"swarm-infiltration run: error: --record {args.record!r}: folder does not exist", file=sys.stderr)
+        return 2
+    config = EpisodeConfig(
+        scenario=args.scenario,
+        defenders=args.defenders,
+        planner=args.planner,
+        seed=args.seed,
+        rate_hz=args.rate_hz,
+        time_limit_s=args.time_limit_s,
+        start_bearing_deg=args.start_bearing_deg,
+        record=str(Path(args.record).resolve()) if args.record else None,
+        domain_id=args.domain_id,
+        sim_params=args.sim_param,
+        model_params=args.model_param,
+        planner_params=args.planner_param,
+    )
+    if args.log_dir:
+        args.log_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        summary = Episode(config, args.log_dir).run()
+    except EpisodeFailed as exc:
+        print(f"swarm-infiltration run: episode failed: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(format_summary(summary))
+    return 0
+
+
+def format_summary(s: dict) -> str:
+    time_text = f"{s['time_to_target_s']:.2f} s" if s["time_to_target_s"] is not None else "-"
+    lines = [
+        f"outcome: {s['outcome']} after {s['ticks']} ticks (time to target: {time_text})",
+        f"planner {s['planner']}, scenario {s['scenario']}, {s['defenders']} defenders, seed {s['seed']}",
+    ]
+    if s["decisions_per_s"] is not None:
+        lines.append(
+            f"decisions/s: {s['decisions_per_s']:.1f}; command latency p50: "
+            f"{s['command_latency_ticks_p50']} ticks; tick rate {s['tick_rate_hz']} Hz"
+        )
+    if s["record"]:
+        lines.append(f"recorded to {s['record']}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if args.command == "run":
+        return run_command(args)
+    from swarm_infiltration import recording
+
+    return recording.replay_command(args) if args.command == "replay" else recording.report_command(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

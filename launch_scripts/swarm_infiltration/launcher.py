@@ -1,0 +1,259 @@
+"""One episode as a real node graph: simulator, model (unless naive), planner and recorder, each its own OS
+process and DDS participant, on one ROS domain (ARCHITECTURE.md sections 6 and 9).
+
+The simulator's tick 0 waits until every node has subscribed to /swarm/state, so no planner gets a head
+start. The launcher itself joins the domain to read /episode/status and the nodes' /diagnostics. Children
+die with the launcher (PR_SET_PDEATHSIG), are stopped on SIGINT/SIGTERM, and are killed when they do not
+stop; a child that fails makes the episode fail (exit status 1) and stops the others.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from swarm_msgs_py import __version__
+from swarm_msgs_py.diagnostics import values_of
+from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_LATCHED, Context, Node, message_type, spin_once
+from swarm_msgs_py.runtime.discovery import DiscoveryConfig
+from swarm_sim.scenario import load_scenario
+
+EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
+DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
+PLANNERS = ("naive", "has", "dss1", "dss3")
+MODULES = {
+    "simulator": "swarm_sim.simulator_node",
+    "model": "swarm_models.model_node",
+    "planner": "attacker_planner.planner_node",
+    "recorder": "swarm_infiltration.recorder",
+}
+OBSERVE_TICKS = 1000
+"""l of paper 4.2.2: HAS and DSS observe the swarm this long before the attacker may move."""
+START_TIMEOUT_S = 60.0
+
+
+class EpisodeFailed(RuntimeError):
+    """A node failed (crashed, hung at start-up or never produced an outcome)."""
+
+
+@dataclass
+class EpisodeConfig:
+    scenario: str = "medium"
+    defenders: int = 60
+    planner: str = "naive"
+    seed: int = 0
+    rate_hz: float = 60.0
+    time_limit_s: float = 300.0
+    start_bearing_deg: float | None = None
+    record: str | None = None
+    domain_id: int | None = None
+    sim_params: list[str] = field(default_factory=list)
+    model_params: list[str] = field(default_factory=list)
+    planner_params: list[str] = field(default_factory=list)
+
+    def node_commands(self) -> dict[str, list[str]]:
+        """The command line of each node of this episode."""
+        mc = self.planner != "naive"
+        sim = {
+            "scenario": self.scenario,
+            "defenders": self.defenders,
+            "seed": self.seed,
+            "rate_hz": self.rate_hz,
+            "time_limit_s": self.time_limit_s,
+            "observe_ticks": OBSERVE_TICKS if mc else 0,
+            "max_accel": 0.1 if mc else 0.5,
+            "start_timeout_s": START_TIMEOUT_S,
+            "expected_subscribers": 1 + mc + (self.record is not None),
+        }
+        if self.start_bearing_deg is not None:
+            sim["start_bearing_deg"] = self.start_bearing_deg
+        nodes = {"simulator": _args(sim, self.sim_params)}
+        if mc:
+            nodes["model"] = _args(
+                {"model": self.planner, "seed": self.seed, "observe_ticks": OBSERVE_TICKS}, self.model_params
+            )
+        nodes["planner"] = _args(
+            {"planner": "dss" if self.planner.startswith("dss") else self.planner, "seed": self.seed},
+            self.planner_params,
+        )
+        if self.record is not None:
+            meta = {
+                **asdict(self),
+                "scenario_definition": load_scenario(self.scenario).as_dict(),
+                "version": __version__,
+            }
+            nodes["recorder"] = _args({"output": self.record, "metadata_json": json.dumps(meta)}, [])
+        return {name: [sys.executable, "-m", MODULES[name], *args] for name, args in nodes.items()}
+
+
+def _args(params: dict[str, Any], extra: list[str]) -> list[str]:
+    out = ["--ros-args"]
+    for key, value in params.items():
+        out += ["-p", f"{key}:={json.dumps(value)}"]  # JSON values are YAML, and strings stay strings
+    for item in extra:
+        out += ["-p", item]
+    return out
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when the launcher dies, however it dies."""
+    libc = ctypes.CDLL("libc.so.6", use_errno=True)
+    libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+class _Monitor(Node):
+    """The launcher's own view of the episode: the latched status and each node's latest diagnostics."""
+
+    def __init__(self, context: Context) -> None:
+        super().__init__("launcher", context=context)
+        self.final: Any = None
+        self.diagnostics: dict[str, dict[str, str]] = {}
+        self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, QOS_DEFAULT.with_depth(50))
+
+    def on_status(self, msg: Any) -> None:
+        if msg.outcome:
+            self.final = msg
+
+    def on_diagnostics(self, msg: Any) -> None:
+        if msg.status:
+            self.diagnostics[msg.status[0].hardware_id] = values_of(msg)
+
+
+def default_domain_id() -> int:
+    raw = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    return int(raw) if raw.isdigit() else os.getpid() % 100 + 1
+
+
+class Episode:
+    """Runs one episode; ``run()`` returns the summary or raises :class:`EpisodeFailed`."""
+
+    def __init__(self, config: EpisodeConfig, log_dir: Path | None = None) -> None:
+        self.config = config
+        self.domain_id = config.domain_id if config.domain_id is not None else default_domain_id()
+        self.log_dir = log_dir or Path(tempfile.mkdtemp(prefix="swarm-episode-"))
+        self.children: dict[str, subprocess.Popen] = {}
+        self.interrupted = False
+
+    def _start(self) -> None:
+        env = {**os.environ, "ROS_DOMAIN_ID": str(self.domain_id), "PYTHONUNBUFFERED": "1"}
+        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        for name, cmd in self.config.node_commands().items():
+            log = (self.log_dir / f"{name}.log").open("w")
+            self.children[name] = subprocess.Popen(
+                cmd,
+                env=env,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                preexec_fn=_die_with_parent,
+            )
+
+    def _log_tail(self, name: str, lines: int = 5) -> str:
+        text = (self.log_dir / f"{name}.log").read_text(errors="replace").strip().splitlines()
+        return " | ".join(text[-lines:])
+
+    def stop_children(self, grace_s: float = 5.0) -> None:
+        """SIGINT every child still running, then SIGKILL whatever has not exited after ``grace_s``."""
+        for proc in self.children.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + grace_s
+        for proc in self.children.values():
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+    def run(self) -> dict[str, Any]:
+        cfg = self.config
+        ctx = Context(
+            args=[],
+            discovery=DiscoveryConfig(
+                self.domain_id, os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST").upper() or "LOCALHOST", ()
+            ),
+        )
+        monitor = _Monitor(ctx)
+        previous = {sig: signal.signal(sig, self._interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+        started = time.monotonic()
+        wall_limit = START_TIMEOUT_S + cfg.time_limit_s * 60.0 / cfg.rate_hz * 1.5 + 30.0
+        try:
+            self._start()
+            sim = self.children["simulator"]
+            while True:
+                spin_once(monitor, timeout_sec=0.05)
+                if self.interrupted:
+                    raise EpisodeFailed("interrupted")
+                for name, proc in self.children.items():
+                    code = proc.poll()
+                    if code is not None and code != 0:
+                        raise EpisodeFailed(f"node '{name}' exited with status {code}: {self._log_tail(name)}")
+                if sim.poll() == 0:
+                    break
+                if time.monotonic() - started > wall_limit:
+                    raise EpisodeFailed(f"no outcome after {wall_limit:.0f} s")
+            end = time.monotonic() + 3.0
+            while monitor.final is None and time.monotonic() < end:
+                spin_once(monitor, timeout_sec=0.05)
+            if monitor.final is None:
+                raise EpisodeFailed(f"the simulator ended without an outcome: {self._log_tail('simulator')}")
+            recorder = self.children.get("recorder")
+            if recorder is not None:
+                try:
+                    recorder.wait(timeout=10.0)
+                except subprocess.TimeoutExpired:
+                    pass
+            end = time.monotonic() + 0.5
+            while time.monotonic() < end:  # the planner's and model's last diagnostics
+                spin_once(monitor, timeout_sec=0.05)
+            return self.summary(monitor)
+        finally:
+            self.stop_children()
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+            ctx.shutdown()
+
+    def _interrupt(self, *_: object) -> None:
+        self.interrupted = True
+
+    def summary(self, monitor: _Monitor) -> dict[str, Any]:
+        cfg, final = self.config, monitor.final
+        sim = monitor.diagnostics.get("simulator", {})
+        planner = monitor.diagnostics.get("planner", {})
+        model = monitor.diagnostics.get("swarm_model", {})
+
+        def number(values: dict[str, str], key: str) -> float | None:
+            return float(values[key]) if key in values else None
+
+        observe = OBSERVE_TICKS if cfg.planner != "naive" else 0
+        return {
+            "outcome": final.outcome,
+            "time_to_target_s": final.elapsed_s if final.outcome == "reached" else None,
+            "time_after_learning_s": (final.tick - observe) / 60.0 if final.outcome == "reached" else None,
+            "ticks": final.tick,
+            "planner": cfg.planner,
+            "scenario": cfg.scenario,
+            "defenders": cfg.defenders,
+            "seed": cfg.seed,
+            "decisions_per_s": number(planner, "decisions_per_s"),
+            "naive_fallbacks": number(planner, "naive_fallbacks"),
+            "planner_cycle_ms_p50": number(planner, "cycle_ms_p50"),
+            "command_latency_ticks_p50": number(sim, "command_latency_ticks_p50"),
+            "tick_rate_hz": number(sim, "rate_hz_achieved"),
+            "tick_jitter_ms_p99": number(sim, "jitter_ms_p99"),
+            "tick_overruns": number(sim, "overruns"),
+            "model": {k: v for k, v in model.items()},
+            "record": cfg.record,
+            "domain_id": self.domain_id,
+            "version": __version__,
+        }
