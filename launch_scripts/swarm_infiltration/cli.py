@@ -16,7 +16,7 @@ import json
 import sys
 from pathlib import Path
 
-from swarm_infiltration.launcher import PLANNERS, Episode, EpisodeConfig, EpisodeFailed
+from swarm_infiltration.launcher import PLANNERS, Episode, EpisodeConfig, EpisodeFailedError
 from swarm_sim.scenario import ScenarioError, load_scenario
 
 
@@ -116,7 +116,7 @@ def run_command(args: argparse.Namespace) -> int:
         args.log_dir.mkdir(parents=True, exist_ok=True)
     try:
         summary = Episode(config, args.log_dir).run()
-    except EpisodeFailed as exc:
+    except EpisodeFailedError as exc:
         print(f"swarm-infiltration run: episode failed: {exc}", file=sys.stderr)
         return 1
     if args.json:

@@ -9,6 +9,7 @@ stop; a child that fails makes the episode fail (exit status 1) and stops the ot
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import json
 import os
@@ -41,7 +42,7 @@ OBSERVE_TICKS = 1000
 START_TIMEOUT_S = 60.0
 
 
-class EpisodeFailed(RuntimeError):
+class EpisodeFailedError(RuntimeError):
     """A node failed (crashed, hung at start-up or never produced an outcome)."""
 
 
@@ -135,7 +136,7 @@ def default_domain_id() -> int:
 
 
 class Episode:
-    """Runs one episode; ``run()`` returns the summary or raises :class:`EpisodeFailed`."""
+    """Runs one episode; ``run()`` returns the summary or raises :class:`EpisodeFailedError`."""
 
     def __init__(self, config: EpisodeConfig, log_dir: Path | None = None) -> None:
         self.config = config
@@ -193,26 +194,24 @@ class Episode:
             while True:
                 spin_once(monitor, timeout_sec=0.05)
                 if self.interrupted:
-                    raise EpisodeFailed("interrupted")
+                    raise EpisodeFailedError("interrupted")
                 for name, proc in self.children.items():
                     code = proc.poll()
                     if code is not None and code != 0:
-                        raise EpisodeFailed(f"node '{name}' exited with status {code}: {self._log_tail(name)}")
+                        raise EpisodeFailedError(f"node '{name}' exited with status {code}: {self._log_tail(name)}")
                 if sim.poll() == 0:
                     break
                 if time.monotonic() - started > wall_limit:
-                    raise EpisodeFailed(f"no outcome after {wall_limit:.0f} s")
+                    raise EpisodeFailedError(f"no outcome after {wall_limit:.0f} s")
             end = time.monotonic() + 3.0
             while monitor.final is None and time.monotonic() < end:
                 spin_once(monitor, timeout_sec=0.05)
             if monitor.final is None:
-                raise EpisodeFailed(f"the simulator ended without an outcome: {self._log_tail('simulator')}")
+                raise EpisodeFailedError(f"the simulator ended without an outcome: {self._log_tail('simulator')}")
             recorder = self.children.get("recorder")
             if recorder is not None:
-                try:
+                with contextlib.suppress(subprocess.TimeoutExpired):  # stopped below, whatever it does
                     recorder.wait(timeout=10.0)
-                except subprocess.TimeoutExpired:
-                    pass
             end = time.monotonic() + 0.5
             while time.monotonic() < end:  # the planner's and model's last diagnostics
                 spin_once(monitor, timeout_sec=0.05)

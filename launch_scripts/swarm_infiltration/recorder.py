@@ -3,8 +3,8 @@
 Schemas are ``ros2msg`` text with dependencies, messages are the CDR bytes exactly as received (no decode and
 re-encode), channels carry ``offered_qos_profiles`` (rosbag2 Jazzy's YAML) and ``topic_type_hash``, and a
 metadata record holds the episode's configuration, seed and software version. The file is written in
-chunks of ``chunk_size`` bytes, each flushed to the file as it completes, so a recorder killed with SIGKILL leaves a file
-that is readable up to its last complete chunk; a clean stop (SIGINT, SIGTERM, or the episode's outcome
+chunks of ``chunk_size`` bytes, each flushed to the file as it completes, so a recorder killed with SIGKILL
+leaves a file that is readable up to its last complete chunk; a clean stop (SIGINT, SIGTERM, or the episode's outcome
 plus ``stop_after_outcome_s``) writes the indexes and summary.
 """
 
