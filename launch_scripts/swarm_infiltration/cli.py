@@ -16,6 +16,7 @@ import json
 import sys
 from pathlib import Path
 
+from swarm_infiltration import recording
 from swarm_infiltration.launcher import PLANNERS, Episode, EpisodeConfig, EpisodeFailedError
 from swarm_sim.scenario import ScenarioError, load_scenario
 
@@ -75,6 +76,7 @@ def parser() -> argparse.ArgumentParser:
     replay.add_argument("file")
     replay.add_argument("--rate", type=_positive(float), default=1.0, help="speed factor (1.0)")
     replay.add_argument("--domain-id", type=_positive(int))
+    replay.add_argument("--topics", nargs="+", metavar="TOPIC", help="replay only these topics")
     report = sub.add_parser("report", help="outcome, timings and model quality of a recording")
     report.add_argument("file")
     report.add_argument("--json", action="store_true")
@@ -146,7 +148,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.command == "run":
         return run_command(args)
-    from swarm_infiltration import recording
 
     return recording.replay_command(args) if args.command == "replay" else recording.report_command(args)
 

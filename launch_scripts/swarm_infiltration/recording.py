@@ -1,0 +1,312 @@
+"""Reading recordings back: ``replay`` republishes one with its original timing, ``report`` measures it.
+
+A recording that is missing, not MCAP, or truncated (a recorder killed before it wrote its summary) gets a
+one-line error or warning, never a traceback: a truncated file is read up to its last complete chunk.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, make_reader
+
+from swarm_infiltration.recorder import METADATA_NAME
+from swarm_infiltration.render import render
+from swarm_models.ellipse import Ellipse, coverage
+from swarm_msgs_py.convert import stamp_ns, unpack_ellipse_forecast, unpack_world_state
+from swarm_msgs_py.diagnostics import values_of
+from swarm_msgs_py.runtime import Context, Node, message_type
+from swarm_msgs_py.runtime.discovery import discovery_from_env
+from swarm_msgs_py.topics import BY_NAME
+from swarm_sim.params import BoidsParams
+from swarm_sim.scenario import TICKS_PER_SECOND, scenario_from_dict, stamp_tick
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+LEAD_TICKS = (60, 300, 780)
+"""HAS coverage lead times: 1 s, 5 s and 13 s (paper figure 8b)."""
+
+
+class RecordingError(ValueError):
+    """A file that cannot be read as a recording (one line, for the user)."""
+
+
+@dataclass
+class Recording:
+    """Messages by topic as (log_time_ns, publish_time_ns, cdr bytes), the schema names and the metadata."""
+
+    path: Path
+    messages: dict[str, list[tuple[int, int, bytes]]] = field(default_factory=lambda: defaultdict(list))
+    types: dict[str, str] = field(default_factory=dict)
+    metadata: dict[str, str] = field(default_factory=dict)
+    truncated: bool = False
+
+    def decoded(self, topic: str) -> list[tuple[int, Any]]:
+        cls = message_type(self.types[topic]) if topic in self.types else None
+        return [(log, cls.deserialize(data, has_header=True)) for log, _pub, data in self.messages.get(topic, [])]
+
+    def config(self) -> dict[str, Any]:
+        return json.loads(self.metadata.get("config", "{}"))
+
+
+def read_recording(path: str) -> Recording:
+    file = Path(path)
+    if not file.is_file():
+        raise RecordingError(f"{path!r}: no such file")
+    with file.open("rb") as stream:
+        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise RecordingError(f"{path!r} is not an MCAP file")
+        stream.seek(0)
+        rec = Recording(file)
+        try:
+            reader = make_reader(stream)
+            reader.get_summary()
+            records = list(reader.iter_messages(log_time_order=True))
+            rec.metadata = next((m.metadata for m in reader.iter_metadata() if m.name == METADATA_NAME), {})
+        except (McapError, EOFError, ValueError, AssertionError):
+            stream.seek(0)
+            rec.truncated = True
+            records = []
+            try:
+                for item in NonSeekingReader(stream).iter_messages():
+                    records.append(item)
+            except Exception:  # the truncated tail: keep what was read
+                pass
+    for schema, channel, message in records:
+        rec.types[channel.topic] = schema.name
+        rec.messages[channel.topic].append((message.log_time, message.publish_time, message.data))
+    if not records:
+        raise RecordingError(f"{path!r} holds no complete message")
+    return rec
+
+
+# replay ---------------------------------------------------------------------------------------------------------
+def replay(rec: Recording, rate: float, context: Context) -> int:
+    """Publish every message at its original log time (scaled by ``rate``); return how many were sent."""
+    node = Node("replay", context=context)
+    pubs = {
+        topic: node.create_publisher(
+            message_type(kind), topic, BY_NAME[topic].qos if topic in BY_NAME else BY_NAME["/diagnostics"].qos
+        )
+        for topic, kind in rec.types.items()
+    }
+    events = sorted((log, topic, data) for topic, items in rec.messages.items() for log, _p, data in items)
+    if not events:
+        return 0
+    time.sleep(1.0)  # let subscribers discover the replay's writers before the first message
+    start_wall, start_log = time.monotonic_ns(), events[0][0]
+    for log, topic, data in events:
+        due = start_wall + int((log - start_log) / rate)
+        delay = due - time.monotonic_ns()
+        if delay > 0:
+            time.sleep(delay / 1e9)
+        pubs[topic].publish_raw(data)
+        if context.stop_requested:
+            break
+    time.sleep(0.5)
+    return len(events)
+
+
+def replay_command(args: argparse.Namespace) -> int:
+    try:
+        rec = read_recording(args.file)
+        if args.topics:
+            unknown = sorted(set(args.topics) - set(rec.types))
+            if unknown:
+                raise RecordingError(
+                    f"--topics {unknown[0]!r} is not in the recording; it has {', '.join(sorted(rec.types))}"
+                )
+            rec.types = {t: rec.types[t] for t in args.topics}
+            rec.messages = defaultdict(list, {t: rec.messages[t] for t in args.topics})
+        if args.domain_id is not None:
+            os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
+        context = Context(args=[], discovery=discovery_from_env())
+    except (RecordingError, ValueError) as exc:
+        print(f"swarm-infiltration replay: error: {exc}", file=sys.stderr)
+        return 2
+    if rec.truncated:
+        print(
+            f"swarm-infiltration replay: warning: {args.file!r} is truncated; replaying its complete chunks",
+            file=sys.stderr,
+        )
+    signal.signal(signal.SIGINT, lambda *_: context.request_stop())
+    signal.signal(signal.SIGTERM, lambda *_: context.request_stop())
+    try:
+        sent = replay(rec, args.rate, context)
+    finally:
+        context.shutdown()
+    print(f"replayed {sent} messages from {args.file}")
+    return 0
+
+
+# report ---------------------------------------------------------------------------------------------------------
+def _percentiles(values: list[float]) -> dict[str, float] | None:
+    if not values:
+        return None
+    arr = np.asarray(values, dtype=np.float64)
+    return {"p50": float(np.median(arr)), "p95": float(np.percentile(arr, 95)), "max": float(arr.max())}
+
+
+def has_coverage(states: dict[int, np.ndarray], forecasts: list[Any]) -> dict[str, Any]:
+    """Share of defenders inside the observed ellipse, and inside the predicted ellipse at each lead time
+    when that future arrives (paper figure 8b)."""
+    observed, predicted = [], {lead: [] for lead in LEAD_TICKS}
+    for series in forecasts:
+        if series.source_tick in states:
+            observed.append(coverage(states[series.source_tick], Ellipse(*series.observed)))
+        for lead in LEAD_TICKS:
+            tick = series.source_tick + lead
+            if tick in states and lead <= len(series.forecast):
+                predicted[lead].append(coverage(states[tick], Ellipse(*series.forecast[lead - 1])))
+    return {
+        "observed_min": min(observed) if observed else None,
+        "observed_mean": float(np.mean(observed)) if observed else None,
+        **{
+            f"predicted_{lead // TICKS_PER_SECOND}s_mean": float(np.mean(v)) if v else None
+            for lead, v in predicted.items()
+        },
+        **{
+            f"predicted_{lead // TICKS_PER_SECOND}s_min": float(np.min(v)) if v else None
+            for lead, v in predicted.items()
+        },
+        "forecasts": len(forecasts),
+    }
+
+
+def dss_errors(estimates: list[Any], truth: BoidsParams) -> dict[str, Any]:
+    """Normalised squared error ((p~ - p) / p)^2 of each learned parameter, first and last (paper fig. 8a)."""
+    if not estimates:
+        return {}
+    out: dict[str, Any] = {"iterations": estimates[-1].iteration}
+    for name in estimates[-1].parameter_names:
+        true = getattr(truth, name)
+        curve = [
+            ((dict(zip(e.parameter_names, e.parameter_values, strict=True))[name] - true) / true) ** 2
+            for e in estimates
+        ]
+        last = dict(zip(estimates[-1].parameter_names, estimates[-1].parameter_values, strict=True))[name]
+        out[name] = {"final": last, "true": true, "nse_first": curve[0], "nse_final": curve[-1]}
+    return out
+
+
+def report(rec: Recording) -> dict[str, Any]:
+    cfg = rec.config()
+    statuses = [m for _, m in rec.decoded("/episode/status")]
+    final = next((s for s in reversed(statuses) if s.outcome), None)
+    states_log = rec.decoded("/swarm/state")
+    worlds = [(log, unpack_world_state(m)) for log, m in states_log]
+    states = {w.tick: w.defender_pos for _, w in worlds}
+    intervals = np.diff([log for log, _ in worlds]) / 1e6 if len(worlds) > 1 else np.array([])
+    period_ms = 1000.0 / float(cfg.get("rate_hz", 60.0))
+    # command latency: ticks between the state a command was computed from and the newest state at its arrival
+    latencies, state_idx = [], 0
+    commands = rec.decoded("/attacker/cmd_accel")
+    for log, cmd in commands:
+        while state_idx + 1 < len(worlds) and worlds[state_idx + 1][0] <= log:
+            state_idx += 1
+        if worlds and worlds[state_idx][0] <= log:
+            latencies.append(worlds[state_idx][1].tick - stamp_tick(stamp_ns(cmd.header)))
+    span_s = (commands[-1][0] - commands[0][0]) / 1e9 if len(commands) > 1 else 0.0
+    diagnostics: dict[str, dict[str, str]] = {}
+    for _, d in rec.decoded("/diagnostics"):
+        if d.status:
+            diagnostics[d.status[0].hardware_id] = values_of(d)
+    out: dict[str, Any] = {
+        "file": str(rec.path),
+        "truncated": rec.truncated,
+        "outcome": final.outcome if final else None,
+        "ticks": final.tick if final else (worlds[-1][1].tick if worlds else None),
+        "time_to_target_s": final.elapsed_s if final and final.outcome == "reached" else None,
+        "config": {k: cfg.get(k) for k in ("planner", "scenario", "defenders", "seed", "rate_hz")},
+        "tick_interval_ms": _percentiles(intervals.tolist()),
+        "tick_jitter_ms_p99": float(np.percentile(np.abs(intervals - period_ms), 99)) if len(intervals) else None,
+        "simulator": diagnostics.get("simulator", {}),
+        "decisions_per_s": len(commands) / span_s if span_s > 0 else None,
+        "command_latency_ticks": _percentiles(latencies),
+        "messages": {topic: len(items) for topic, items in rec.messages.items()},
+    }
+    forecasts = [unpack_ellipse_forecast(m) for _, m in rec.decoded("/swarm_model/ellipses")]
+    if forecasts:
+        out["has_coverage"] = has_coverage(states, forecasts)
+    estimates = [m for _, m in rec.decoded("/swarm_model/estimate")]
+    if estimates:
+        truth = (
+            scenario_from_dict(cfg["scenario_definition"], "recording metadata").boids
+            if "scenario_definition" in cfg
+            else BoidsParams()
+        )
+        out["dss_errors"] = dss_errors(estimates, truth)
+    return out
+
+
+def report_command(args: argparse.Namespace) -> int:
+    try:
+        rec = read_recording(args.file)
+    except RecordingError as exc:
+        print(f"swarm-infiltration report: error: {exc}", file=sys.stderr)
+        return 2
+    if args.png:
+        out = Path(args.png)
+        if not out.resolve().parent.is_dir():
+            print(f"swarm-infiltration report: error: --png {args.png!r}: folder does not exist", file=sys.stderr)
+            return 2
+    result = report(rec)
+    if args.png:
+        render(rec, result, Path(args.png))
+        result["png"] = args.png
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(format_report(result))
+    return 0
+
+
+def format_report(r: dict[str, Any]) -> str:
+    lines = [
+        f"{r['file']}{' (truncated)' if r['truncated'] else ''}: {r['outcome']} at tick {r['ticks']}"
+        + (f", time to target {r['time_to_target_s']:.2f} s" if r["time_to_target_s"] else "")
+    ]
+    cfg = r["config"]
+    lines.append(
+        f"planner {cfg['planner']}, scenario {cfg['scenario']}, {cfg['defenders']} defenders, seed {cfg['seed']}"
+    )
+    if r["tick_interval_ms"]:
+        lines.append(
+            f"tick interval p50 {r['tick_interval_ms']['p50']:.3f} ms, jitter p99 {r['tick_jitter_ms_p99']:.3f} ms"
+        )
+    if r["decisions_per_s"]:
+        lat = r["command_latency_ticks"]
+        lines.append(
+            f"planner {r['decisions_per_s']:.1f} decisions/s, command latency p50 {lat['p50']:.0f} "
+            f"p95 {lat['p95']:.0f} ticks"
+        )
+    if "has_coverage" in r:
+        c = r["has_coverage"]
+        lines.append(
+            "HAS coverage: observed min {:.2f} mean {:.2f}; predicted 1 s {}, 5 s {}, 13 s {}".format(
+                c["observed_min"],
+                c["observed_mean"],
+                *(
+                    f"{c[k]:.2f}" if c[k] is not None else "-"
+                    for k in ("predicted_1s_mean", "predicted_5s_mean", "predicted_13s_mean")
+                ),
+            )
+        )
+    if "dss_errors" in r:
+        for name, v in r["dss_errors"].items():
+            if isinstance(v, dict):
+                lines.append(
+                    f"DSS {name}: {v['final']:.2f} (true {v['true']:g}), normalised squared error "
+                    f"{v['nse_first']:.4f} -> {v['nse_final']:.4f}"
+                )
+    return "\n".join(lines)
