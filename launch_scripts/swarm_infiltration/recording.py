@@ -19,7 +19,9 @@ from typing import Any
 
 import numpy as np
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 
 from swarm_infiltration.recorder import METADATA_NAME
 from swarm_infiltration.render import render
@@ -59,6 +61,27 @@ class Recording:
         return json.loads(self.metadata.get("config", "{}"))
 
 
+def _complete_records(stream: Any, rec: Recording) -> list[tuple[Any, Any, Any]]:
+    """The messages of a file without a summary, record by record, up to the first incomplete record."""
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
+    out = []
+    try:
+        for record in StreamReader(stream, skip_magic=False).records:
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message) and record.channel_id in channels:
+                channel = channels[record.channel_id]
+                out.append((schemas[channel.schema_id], channel, record))
+            elif isinstance(record, Metadata) and record.name == METADATA_NAME:
+                rec.metadata = dict(record.metadata)
+    except (McapError, EOFError, ValueError):
+        pass  # the cut-off tail
+    return sorted(out, key=lambda item: item[2].log_time)
+
+
 def read_recording(path: str) -> Recording:
     file = Path(path)
     if not file.is_file():
@@ -76,12 +99,7 @@ def read_recording(path: str) -> Recording:
         except (McapError, EOFError, ValueError, AssertionError):
             stream.seek(0)
             rec.truncated = True
-            records = []
-            try:
-                for item in NonSeekingReader(stream).iter_messages():
-                    records.append(item)
-            except Exception:  # the truncated tail: keep what was read
-                pass
+            records = _complete_records(stream, rec)
     for schema, channel, message in records:
         rec.types[channel.topic] = schema.name
         rec.messages[channel.topic].append((message.log_time, message.publish_time, message.data))
