@@ -3,8 +3,9 @@
 |V| constant accelerations are sampled (x, y uniform in [-1, 1], normalised to 0.1) and each is rolled out
 for h ticks with the attacker's real kinematics. Reward (γ = 1): 1 when the rollout reaches the target
 (the rollout stops), -inf when it collides first (HAS: enters the predicted ellipse of that future tick;
-DSS: comes within the collision margin of a simulated defender at that tick), else minus its final
-distance to the target. The best action wins.
+DSS: comes within the collision margin of a simulated defender at that tick), else minus its closest
+approach to the target (the paper uses the final distance, which punishes a rollout that passes the target
+by a hair and overshoots). The best action wins.
 """
 
 from __future__ import annotations
@@ -36,8 +37,11 @@ def score(paths: np.ndarray, collided: np.ndarray, target: np.ndarray, target_ra
     d2 = np.sum((paths - target) ** 2, axis=2)
     reach = _first_true(d2 <= target_radius**2)
     hit = _first_true(collided)
-    final = np.sqrt(d2[-1])
-    return np.where(hit < reach, -np.inf, np.where(reach < paths.shape[0], 1.0, -final))
+    # Before any collision, the closest approach: a constant-action rollout that passes the target by a
+    # hair would otherwise score its distance after overshooting (the paper's final distance).
+    safe = np.where(np.arange(paths.shape[0])[:, None] < hit[None, :], d2, np.inf)
+    closest = np.sqrt(safe.min(axis=0))
+    return np.where(hit < reach, -np.inf, np.where(reach < paths.shape[0], 1.0, -closest))
 
 
 def choose(actions: np.ndarray, rewards: np.ndarray) -> Plan:

@@ -1,0 +1,94 @@
+"""DSS (paper 3.2): waypoint simplification, current-waypoint estimate, waypoint quality and parameter
+learning."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from swarm_models.dss import RANGES, DSSModel, ParameterLearner, WaypointLearner
+from swarm_models.waypoints import current_waypoint, simplify, waypoint_hit_rate
+from swarm_sim.scenario import load_scenario
+from swarm_sim.world import reset, step
+
+
+def test_simplify_drops_nearly_collinear_middle_points_only():
+    line = np.array([[0.0, 0.0], [10.0, 0.2], [20.0, 0.0], [20.0, 10.0], [20.0, 20.0], [30.0, 20.0]])
+    # (10, 0.2) deviates 2.3° from straight, (20, 10) 0°: both dropped; the corners stay
+    np.testing.assert_array_equal(simplify(line, 10.0), line[[0, 2, 4, 5]])
+    np.testing.assert_array_equal(simplify(line, 1.0), line[[0, 1, 2, 4, 5]])  # β = 1°: 2.3° is a turn
+
+
+def test_current_waypoint_follows_the_heading():
+    wps = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0]])
+    assert current_waypoint(wps, np.array([10.0, 5.0]), np.array([1.0, 0.0])) == 1  # past w0, heading to w1
+    assert current_waypoint(wps, np.array([10.0, 5.0]), np.array([-1.0, -0.5])) == 0
+    assert current_waypoint(wps, np.array([95.0, 3.0]), np.array([0.0, 1.0])) == 2
+
+
+def _patrol(scenario_name: str, defenders: int = 41, laps: int = 10):
+    scenario = load_scenario(scenario_name)
+    world = reset(scenario, defenders, np.random.default_rng(0), 0.0)
+    learner = WaypointLearner()
+    while learner.waypoints_ is None:
+        world = step(world, np.zeros(2), scenario, 10**9)
+        learner.observe(world.defender_pos, world.tick)
+    trajectory, starts, previous = [], [0], world.waypoint_index
+    while len(starts) <= laps:
+        world = step(world, np.zeros(2), scenario, 10**9)
+        trajectory.append(world.defender_pos)
+        if world.waypoint_index == 0 and previous == len(scenario.waypoints) - 1:
+            starts.append(len(trajectory))
+        previous = world.waypoint_index
+    return learner.waypoints_, np.array(trajectory), starts[:-1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("scenario_name", "at_least"), [("easy", 0.90), ("medium", 0.93), ("hard", 0.55)])
+def test_waypoint_quality_over_ten_laps(scenario_name, at_least):
+    # Paper 4.2.1: about 98 % easy, 89 % medium, 47 % hard. Measured here: 91.5 %, 94.8 %, 58.9 %.
+    estimated, trajectory, starts = _patrol(scenario_name)
+    assert len(estimated) >= 3
+    assert waypoint_hit_rate(estimated, trajectory, starts, radius=5.0) >= at_least
+
+
+def test_learner_never_sees_truth_and_starts_random():
+    a = ParameterLearner(("separation_radius",), np.random.default_rng(1))
+    b = ParameterLearner(("separation_radius",), np.random.default_rng(2))
+    assert a.estimate_ != b.estimate_
+    assert all(RANGES["separation_radius"][0] <= v <= RANGES["separation_radius"][1] for v in a.estimate_.values())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_separation_radius_is_learned_from_observations(seed):
+    """With the swarm's own waypoints, the learner must find r_s (the original's estimate barely moved)."""
+    scenario = load_scenario("medium")
+    world = reset(scenario, 100, np.random.default_rng(100 + seed), 0.0)
+    learner = ParameterLearner(("separation_radius",), np.random.default_rng(seed))
+    history = {}
+    for _ in range(1000 + 1200):
+        history[world.tick] = world
+        world = step(world, np.zeros(2), scenario, 10**9)
+        if world.tick > 1000 and world.tick % 3 == 0:
+            old = history[world.tick - 20]
+            learner.iterate(
+                old.defender_pos, old.defender_vel, world.defender_pos, scenario.waypoint_array, old.waypoint_index
+            )
+    assert learner.estimate_["separation_radius"] == pytest.approx(30.0, rel=0.10)
+
+
+def test_dss_model_learns_only_after_the_observation_phase():
+    scenario = load_scenario("hard")
+    world = reset(scenario, 30, np.random.default_rng(0), 0.0)
+    model = DSSModel("dss3", seed=4, observe_ticks=200)
+    iterations = []
+    for _ in range(260):
+        world = step(world, np.zeros(2), scenario, 10**9)
+        model.observe(world.tick, world.defender_pos, world.defender_vel)
+        iterations.append(model.iterate())
+    assert not any(iterations[:199]) and all(iterations[221:])
+    assert set(model.learner.estimate_) == {"separation_radius", "alignment_radius", "cohesion_radius"}
+    assert 0 <= model.current_waypoint() < len(model.waypoints.waypoints_)
+    with pytest.raises(ValueError, match="expected one of dss1, dss3"):
+        DSSModel("dss2")

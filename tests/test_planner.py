@@ -1,0 +1,93 @@
+"""Monte Carlo planning (paper 3.3, 4.1) with HAS ellipses and DSS rollouts, and the naive baseline."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from attacker_planner.kinematics import rollout_paths, sample_actions
+from attacker_planner.montecarlo import MonteCarloPlanner, defender_collisions, ellipse_collisions
+from attacker_planner.naive import naive_accel
+from swarm_sim.scenario import load_scenario
+from swarm_sim.world import World, reset, simulate_swarm, step
+
+TARGET = np.array([550.0, 500.0])
+
+
+def test_actions_have_the_papers_magnitude_and_rollouts_the_real_kinematics():
+    actions = sample_actions(np.random.default_rng(0), 300, 0.1)
+    np.testing.assert_allclose(np.linalg.norm(actions, axis=1), 0.1)
+    paths = rollout_paths(np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([[0.1, 0.0]]), 3, 1.0)
+    # per tick: x += v, v = limit(v, 1) + u, x += v  ->  2.1, 2.2, 2.2 px
+    np.testing.assert_allclose(paths[:, 0, 0], [2.1, 4.3, 6.5])
+
+
+def test_with_no_defenders_it_heads_straight_for_the_target():
+    planner = MonteCarloPlanner(np.random.default_rng(3))
+    start = TARGET + [900.0, 300.0]
+    plan = planner.plan_dss(start, np.zeros(2), TARGET, 10.0, np.zeros((800, 0, 2)), 6.0)
+    direction = (TARGET - start) / np.linalg.norm(TARGET - start)
+    assert plan.reward > -25.0  # passes the target within 300 sampled directions' resolution, within h
+    assert math.degrees(math.acos(np.dot(plan.action, direction) / 0.1)) < 3.0
+    far = planner.plan_dss(TARGET + [3500.0, 0.0], np.zeros(2), TARGET, 10.0, np.zeros((800, 0, 2)), 6.0)
+    assert far.reward < 0 and far.action[0] < -0.099  # not reachable: the action that gets closest
+
+
+def test_has_plan_never_enters_the_predicted_ellipse():
+    planner = MonteCarloPlanner(np.random.default_rng(1))
+    start = TARGET + [400.0, 0.0]
+    # an ellipse on the straight line to the target, moving nowhere
+    ellipses = np.tile([750.0, 500.0, 60.0, 60.0, 0.0], (800, 1))
+    plan = planner.plan_has(start, np.zeros(2), TARGET, 10.0, ellipses)
+    assert np.isfinite(plan.reward)
+    path = rollout_paths(start, np.zeros(2), plan.action[None], 800, 1.0)
+    reach = np.argmax(np.linalg.norm(path[:, 0] - TARGET, axis=1) <= 10.0) or 800
+    assert not ellipse_collisions(path[:reach], ellipses[:reach]).any()
+    assert np.isneginf(plan.rewards).any()  # some rollouts did hit it
+
+
+def test_dss_plan_never_collides_with_the_simulated_swarm():
+    scenario = load_scenario("hard")
+    world = reset(scenario, 120, np.random.default_rng(0), 0.0)
+    for _ in range(800):
+        world = step(world, np.zeros(2), scenario, 10**9)
+    defenders = simulate_swarm(
+        world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, scenario.boids, 800
+    )[:, 0]
+    start = TARGET + [150.0, 40.0]
+    plan = MonteCarloPlanner(np.random.default_rng(2)).plan_dss(start, np.zeros(2), TARGET, 10.0, defenders, 6.0)
+    assert np.isfinite(plan.reward)
+    path = rollout_paths(start, np.zeros(2), plan.action[None], 800, 1.0)
+    reach = np.argmax(np.linalg.norm(path[:, 0] - TARGET, axis=1) <= 10.0) or 800
+    assert not defender_collisions(path[:reach], defenders[:reach], 6.0).any()
+
+
+def test_pruned_collision_check_equals_brute_force():
+    rng = np.random.default_rng(5)
+    paths = rng.uniform(0, 200, (50, 40, 2))
+    defenders = rng.uniform(50, 150, (50, 30, 2))
+    brute = (np.linalg.norm(paths[:, :, None, :] - defenders[:, None, :, :], axis=3) < 6.0).any(axis=2)
+    np.testing.assert_array_equal(defender_collisions(paths, defenders, 6.0), brute)
+    sparse = defenders * 40.0  # a sparse swarm takes the box-check path
+    brute = (np.linalg.norm(paths[:, :, None, :] - sparse[:, None, :, :], axis=3) < 6.0).any(axis=2)
+    np.testing.assert_array_equal(defender_collisions(paths, sparse, 6.0), brute)
+
+
+def test_naive_reaches_the_target_of_an_empty_world_in_the_expected_ticks():
+    scenario = load_scenario("medium")
+    world = World(0, np.zeros((0, 2)), np.zeros((0, 2)), TARGET + [3500.0, 0.0], np.zeros(2), 0)
+    while world.outcome is None:
+        world = step(world, naive_accel(world.attacker_pos, TARGET, world.defender_pos), scenario, 10**6)
+    # 3490 px: 0.5 px, then 1.5 + 1.5·... ; steady 3 px per tick (limit(v, 1) + 0.5, twice per tick)
+    assert world.outcome == "reached"
+    assert world.tick == pytest.approx(3490 / 3.0, abs=2)
+
+
+def test_naive_is_repelled_by_near_defenders_only():
+    pos = TARGET + [100.0, 0.0]
+    free = naive_accel(pos, TARGET, np.array([[0.0, 0.0]]))
+    np.testing.assert_allclose(free, [-0.5, 0.0])
+    near = naive_accel(pos, TARGET, np.array([pos + [-10.0, 0.0]]))
+    np.testing.assert_allclose(near, [-0.5 + 2.0 / 10.0, 0.0])
