@@ -152,6 +152,7 @@ class EllipseForecaster:
     series_: list[SeriesForecaster] = field(default_factory=list)
     forecast_: np.ndarray | None = None
     forecast_tick_: int = -1
+    samples_used_: int = 0
     updates_: int = 0
 
     def __post_init__(self) -> None:
@@ -177,13 +178,23 @@ class EllipseForecaster:
         return len(self.history_) >= self.min_samples
 
     def update(self) -> bool:
-        """Forecast every parameter from the samples so far (refitting one series per call, round robin).
+        """Forecast every parameter from the samples so far; False while there are too few samples or no new one.
 
-        Returns False while there are too few samples to forecast.
+        Each new sample is one update, in order, however late the call: the forecasts are then a function of
+        the sample series alone (a replay of the same swarm gives the same forecasts), and a model that fell
+        behind catches up. One series per update is refitted (round robin).
         """
         if not self.ready() or self.forecast_tick_ == self.sample_ticks_[-1]:
             return False
         history = np.array(self.history_)
+        first = max(self.samples_used_ + 1, self.min_samples)
+        for end in range(first, len(history) + 1):
+            self._update_to(history[:end])
+        self.samples_used_ = len(history)
+        self.forecast_tick_ = self.sample_ticks_[-1]
+        return True
+
+    def _update_to(self, history: np.ndarray) -> None:
         window = history[-self.window :]
         refit = self.updates_ % len(PARAMETERS)
         rows = []
@@ -194,9 +205,7 @@ class EllipseForecaster:
         forecast = np.column_stack(rows)
         forecast[:, 2:4] = np.clip(forecast[:, 2:4], 0.5, None)  # semi-axes stay positive
         self.forecast_ = forecast
-        self.forecast_tick_ = self.sample_ticks_[-1]
         self.updates_ += 1
-        return True
 
     def predict(self, ticks: int | None = None) -> np.ndarray:
         """Per-tick ellipses for ticks 1..``ticks`` after the last sample, shape (ticks, 5): the forecast

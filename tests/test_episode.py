@@ -1,0 +1,254 @@
+"""Episodes through the launcher: end to end with recording, exit statuses, no process left behind,
+a recorder killed with SIGKILL, replay into a model node, and the run report."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from swarm_infiltration.recording import read_recording
+from swarm_msgs_py.convert import unpack_ellipse_forecast
+from swarm_msgs_py.runtime import QOS_RELIABLE_LATEST, Node, message_type
+
+from conftest import spin_until
+
+pytestmark = pytest.mark.slow
+CLI = str(Path(sys.executable).parent / "swarm-infiltration")
+
+
+def cli(args, env, timeout=300):
+    return subprocess.run([CLI, *args], env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def swarm_processes(domain_id: int) -> list[int]:
+    """Node processes (of this project) running on a ROS domain."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        ours = any(mark in cmdline for mark in (b"swarm_", b"swarm-infiltration", b"attacker_planner"))
+        if f"ROS_DOMAIN_ID={domain_id}".encode() in environ and ours and b"pytest" not in cmdline:
+            found.append(int(entry.name))
+    return found
+
+
+@pytest.fixture(scope="module")
+def naive_episode(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("naive")
+    record = folder / "naive.mcap"
+    env = {**os.environ, "ROS_DOMAIN_ID": "91"}
+    proc = cli(
+        [
+            "run",
+            "--planner",
+            "naive",
+            "--scenario",
+            "easy",
+            "--defenders",
+            "20",
+            "--seed",
+            "3",
+            "--record",
+            str(record),
+            "--rate-hz",
+            "120",
+            "--json",
+        ],
+        env,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout), record
+
+
+def test_naive_on_easy_reaches_the_target_and_is_recorded(naive_episode):
+    summary, record = naive_episode
+    assert summary["outcome"] == "reached" and summary["time_to_target_s"] > 0
+    assert {"ticks", "planner", "scenario", "defenders", "seed", "decisions_per_s", "model"} <= set(summary)
+    assert summary["decisions_per_s"] > 30
+    with AnyReader([record]) as reader:
+        counts = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
+        status = [c for c in reader.connections if c.topic == "/episode/status"]
+        final = [reader.deserialize(raw, con.msgtype) for con, _, raw in reader.messages(connections=status)][-1]
+    assert counts["/swarm/state"] == ("swarm_msgs/msg/WorldState", summary["ticks"] + 1)  # every tick, none lost
+    assert counts["/attacker/cmd_accel"][0] == "geometry_msgs/msg/AccelStamped"
+    assert counts["/clock"][1] >= 0.9 * summary["ticks"] and counts["/swarm/defender_poses"][1] > 0
+    assert final.outcome == "reached" and final.tick == summary["ticks"]
+    with record.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}["swarm_infiltration"]
+        channel = next(c for c in reader.get_summary().channels.values() if c.topic == "/swarm/state")
+        first = next(reader.iter_decoded_messages(topics=["/swarm/state"]))[3]
+    assert json.loads(meta["config"])["seed"] == 3 and meta["seed"] == "3" and meta["version"]
+    assert "reliability: reliable" in channel.metadata["offered_qos_profiles"]
+    assert len(first.defender_x) == 20
+
+
+def test_report_reads_the_run_and_draws_it(naive_episode, tmp_path):
+    _summary, record = naive_episode
+    png = tmp_path / "run.png"
+    proc = subprocess.run(
+        [CLI, "report", str(record), "--json", "--png", str(png)], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    rep = json.loads(proc.stdout)
+    assert rep["outcome"] == "reached" and not rep["truncated"]
+    assert rep["command_latency_ticks"]["p50"] <= 2 and rep["decisions_per_s"] > 30
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "--scenario", "insane"], "expected one of hard, medium, easy or a YAML scenario file"),
+        (["run", "--defenders", "-3"], "--defenders: '-3' is out of range"),
+        (["run", "--planner", "dss2"], "invalid choice: 'dss2'"),
+        (["run", "--sim-param", "rate_hz"], "expected NAME:=VALUE"),
+        (["run", "--record", "/no/such/folder/x.mcap"], "folder does not exist"),
+        (["replay", "/no/such/file.mcap"], "no such file"),
+        (["report", __file__], "is not an MCAP file"),
+    ],
+)
+def test_usage_errors_exit_2(args, message):
+    proc = subprocess.run([CLI, *args], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_failing_node_fails_the_episode_and_nothing_is_left_behind():
+    env = {**os.environ, "ROS_DOMAIN_ID": "92"}
+    proc = cli(["run", "--planner-param", "no_such_parameter:=1"], env, timeout=120)
+    assert proc.returncode == 1 and "node 'planner' exited with status 2" in proc.stderr
+    assert swarm_processes(92) == []
+
+
+def test_sigterm_stops_every_child():
+    env = {**os.environ, "ROS_DOMAIN_ID": "93"}
+    proc = subprocess.Popen(
+        [CLI, "run", "--planner", "has", "--defenders", "30"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 60
+    while len(swarm_processes(93)) < 4 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert len(swarm_processes(93)) >= 4  # launcher, simulator, model and planner are up (as the check sees them)
+    proc.send_signal(signal.SIGTERM)
+    _out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and "interrupted" in err
+    assert swarm_processes(93) == []
+
+
+def test_recorder_killed_with_sigkill_leaves_a_readable_file(tmp_path, node_env):
+    record = tmp_path / "killed.mcap"
+    sim = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "swarm_sim.simulator_node",
+            "--ros-args",
+            "-p",
+            "defenders:=240",
+            "-p",
+            "expected_subscribers:=1",
+            "-p",
+            "time_limit_s:=60",
+        ],
+        env=node_env,
+    )
+    rec = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "swarm_infiltration.recorder",
+            "--ros-args",
+            "-p",
+            f"output:={record}",
+            "-p",
+            "chunk_size:=65536",
+        ],
+        env=node_env,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while (not record.exists() or record.stat().st_size < 400_000) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        rec.kill()
+        rec.wait(timeout=10)
+    finally:
+        sim.send_signal(signal.SIGINT)
+        sim.wait(timeout=30)
+    recording = read_recording(str(record))
+    assert recording.truncated
+    states = recording.decoded("/swarm/state")
+    assert len(states) > 20 and len(states[-1][1].defender_x) == 240
+    ticks = [m.tick for _, m in states]
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))
+
+
+def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, context):
+    record = tmp_path / "has.mcap"
+    live_env = {**os.environ, "ROS_DOMAIN_ID": "94"}
+    proc = cli(
+        [
+            "run",
+            "--planner",
+            "has",
+            "--scenario",
+            "medium",
+            "--defenders",
+            "60",
+            "--time-limit-s",
+            "9",
+            "--record",
+            str(record),
+            "--json",
+        ],
+        live_env,
+    )
+    assert proc.returncode == 0, proc.stderr
+    live = {
+        s.source_tick: s
+        for s in (unpack_ellipse_forecast(m) for _, m in read_recording(str(record)).decoded("/swarm_model/ellipses"))
+    }
+    assert len(live) > 10
+    model = subprocess.Popen(
+        [sys.executable, "-m", "swarm_models.model_node", "--ros-args", "-p", "model:=has"], env=node_env
+    )
+    replayed: dict = {}
+    node = Node("collector", context=context)
+    node.create_subscription(
+        message_type("swarm_msgs/msg/EllipseForecast"),
+        "/swarm_model/ellipses",
+        lambda m: replayed.__setitem__(m.source_tick, unpack_ellipse_forecast(m)),
+        QOS_RELIABLE_LATEST,
+    )
+    try:
+        replay = subprocess.Popen([CLI, "replay", str(record), "--topics", "/swarm/state"], env=node_env)
+        assert spin_until(context, lambda: replay.poll() is not None, timeout=120)
+        spin_until(context, lambda: max(replayed, default=0) >= max(live), timeout=20)
+    finally:
+        model.send_signal(signal.SIGINT)
+        model.wait(timeout=30)
+    common = sorted(set(live) & set(replayed))
+    assert len(common) >= 0.8 * len(live)
+    for tick in common:
+        np.testing.assert_allclose(replayed[tick].observed, live[tick].observed, rtol=0, atol=1e-9)
+        # one update per sample, in order: the forecast is a function of the sample series alone
+        np.testing.assert_allclose(replayed[tick].forecast, live[tick].forecast, rtol=1e-6, atol=1e-6)
