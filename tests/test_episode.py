@@ -252,3 +252,19 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
         np.testing.assert_allclose(replayed[tick].observed, live[tick].observed, rtol=0, atol=1e-9)
         # one update per sample, in order: the forecast is a function of the sample series alone
         np.testing.assert_allclose(replayed[tick].forecast, live[tick].forecast, rtol=1e-6, atol=1e-6)
+
+
+def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path):
+    record = tmp_path / "dss.mcap"
+    env = {**os.environ, "ROS_DOMAIN_ID": "95"}
+    proc = cli(["run", "--planner", "dss1", "--scenario", "hard", "--defenders", "40", "--time-limit-s", "24",
+                "--record", str(record), "--json"], env)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert int(summary["model"]["iteration"]) > 10
+    assert 20.0 <= float(summary["model"]["estimate.separation_radius"]) <= 60.0
+    estimates = [m for _, m in read_recording(str(record)).decoded("/swarm_model/estimate")]
+    assert estimates and list(estimates[-1].parameter_names) == ["separation_radius"]
+    assert len(estimates[-1].waypoint_x) >= 3 and 0 <= estimates[-1].current_waypoint < len(estimates[-1].waypoint_x)
+    # the planner moved the attacker with the model, not with the naive fallback
+    assert summary["naive_fallbacks"] is not None and summary["naive_fallbacks"] < 30
