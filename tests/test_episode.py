@@ -257,8 +257,23 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
 def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path):
     record = tmp_path / "dss.mcap"
     env = {**os.environ, "ROS_DOMAIN_ID": "95"}
-    proc = cli(["run", "--planner", "dss1", "--scenario", "hard", "--defenders", "40", "--time-limit-s", "24",
-                "--record", str(record), "--json"], env)
+    proc = cli(
+        [
+            "run",
+            "--planner",
+            "dss1",
+            "--scenario",
+            "hard",
+            "--defenders",
+            "40",
+            "--time-limit-s",
+            "24",
+            "--record",
+            str(record),
+            "--json",
+        ],
+        env,
+    )
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
     assert int(summary["model"]["iteration"]) > 10

@@ -10,12 +10,14 @@ by a hair and overshoots). The best action wins.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
 
 from attacker_planner.kinematics import rollout_paths, sample_actions
+from swarm_sim.kernels import grid_sort
 
 
 @dataclass(frozen=True)
@@ -89,24 +91,12 @@ def defender_collisions(paths, defenders, margin):
                         out[t, r] = True
                         break
             continue
-        starts = np.zeros(cols * rows + 1, np.int64)
-        keys = np.empty(n, np.int64)
-        for j in range(n):
-            k = int((dy_[j] - y0) / margin) * cols + int((dx_[j] - x0) / margin)
-            keys[j] = k
-            starts[k + 1] += 1
-        for k in range(cols * rows):
-            starts[k + 1] += starts[k]
-        fill = starts[:-1].copy()
-        order = np.empty(n, np.int64)
-        for j in range(n):
-            order[fill[keys[j]]] = j
-            fill[keys[j]] += 1
+        order, starts, gx, gy, cols, rows = grid_sort(dx_, dy_, margin)
         for r in range(count):
             px, py = paths[t, r, 0], paths[t, r, 1]
             if px < x0 or px > x1 or py < y0 or py > y1:
                 continue
-            ci, ri = int((px - x0) / margin), int((py - y0) / margin)
+            ci, ri = math.floor((px - gx) / margin), math.floor((py - gy) / margin)
             found = False
             for rr in range(max(ri - 1, 0), min(ri + 2, rows)):
                 for cc in range(max(ci - 1, 0), min(ci + 2, cols)):

@@ -66,7 +66,7 @@ def _steer(dx: float, dy: float, vx: float, vy: float, vmax: float, fmax: float)
 
 
 @nb.njit(cache=True)
-def _grid(px: np.ndarray, py: np.ndarray, cell: float):
+def grid_sort(px: np.ndarray, py: np.ndarray, cell: float):
     """Counting sort of points by grid cell: (order, starts, origin x, origin y, columns, rows)."""
     n = px.shape[0]
     x0, y0 = px.min(), py.min()
@@ -108,7 +108,7 @@ def _flocking_accel(px, py, vx, vy, n_def, params, ax, ay):
     while (extent / cell + 1.0) ** 2 > max(4.0 * m, 256.0):  # a sparse world: fewer, larger cells
         cell *= 2.0
     reach = math.ceil(rmax / cell)
-    order, starts, x0, y0, cols, rows = _grid(px, py, cell)
+    order, starts, x0, y0, cols, rows = grid_sort(px, py, cell)
     sx, sy, ex, ey = px[order], py[order], vx[order], vy[order]
     rs2, ra2, rc2 = rs * rs, ra * ra, rc * rc
     for s in range(m):
