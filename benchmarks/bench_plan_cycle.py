@@ -1,6 +1,6 @@
 """One full Monte Carlo plan cycle (|V| = 300 rollouts x h = 800 ticks) at 60, 120 and 240 defenders, for HAS
-rollouts (collisions with the predicted ellipse of each tick) and DSS rollouts (one 800-tick simulation of the
-estimated swarm, then collisions with it), against a straightforward numpy implementation of the same cycle
+rollouts (collisions with the predicted ellipse of each tick) and DSS rollouts (the estimated swarm's 800-tick
+simulation, extended between re-anchors as in the planner node, then collisions with it), against a straightforward numpy implementation of the same cycle
 (Python loop over ticks, brute-force distances) in the same run. One core.
 
     python benchmarks/bench_plan_cycle.py [--repeats 10]
@@ -15,10 +15,11 @@ import numpy as np
 
 from attacker_planner.kinematics import sample_actions
 from attacker_planner.montecarlo import MonteCarloPlanner, score
+from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_models.forecast import EllipseForecaster
 from swarm_sim.reference import tick_reference
 from swarm_sim.scenario import load_scenario
-from swarm_sim.world import reset, simulate_swarm, step
+from swarm_sim.world import reset, step
 
 ATTACKER = np.array([700.0, 520.0])
 VELOCITY = np.array([-1.0, 0.0])
@@ -72,18 +73,20 @@ def numpy_dss(rng, world, scenario, target):
     return score(paths, collided, target, 10.0)
 
 
-def median_ms(fn, repeats: int) -> float:
+def median_ms(fn, repeats: int, worst: bool = False):
     fn()
     samples = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
         samples.append(time.perf_counter() - t0)
-    return float(np.median(samples) * 1e3)
+    median = float(np.median(samples) * 1e3)
+    return (median, float(np.max(samples) * 1e3)) if worst else median
 
 
-def measure(scenario, target: np.ndarray, n: int, repeats: int) -> tuple[float, float, float, float]:
-    """Median ms of (HAS, numpy HAS, DSS, numpy DSS) plan cycles with ``n`` defenders."""
+def measure(scenario, target: np.ndarray, n: int, repeats: int) -> tuple[float, ...]:
+    """Median ms of HAS, numpy HAS and DSS plan cycles, the slowest DSS cycle (a full re-simulation) and the
+    median numpy DSS cycle, with ``n`` defenders."""
     world = reset(scenario, n, np.random.default_rng(n), 0.0)
     model = EllipseForecaster()
     for _ in range(1200):
@@ -98,21 +101,28 @@ def measure(scenario, target: np.ndarray, n: int, repeats: int) -> tuple[float, 
     def has():
         planner.plan_has(ATTACKER, VELOCITY, target, 10.0, ellipses)
 
+    forecast = SwarmForecast()
+    clock = {"tick": world.tick}
+
     def dss():
-        swarm = simulate_swarm(
+        # consecutive cycles, each about 3 ticks after the previous one: the swarm simulation is extended,
+        # and redone from the newest state every 60 ticks (reanchor_ticks)
+        clock["tick"] += 3
+        swarm = forecast.positions(
+            clock["tick"],
             world.defender_pos,
             world.defender_vel,
             world.waypoint_index,
             scenario.waypoint_array,
-            scenario.boids,
-            800,
-        )[:, 0]
+            scenario.boids.as_array(),
+        )
         planner.plan_dss(ATTACKER, VELOCITY, target, 10.0, swarm, 6.0)
 
-    h, d = median_ms(has, repeats), median_ms(dss, repeats)
+    h = median_ms(has, repeats)
+    d, d_max = median_ms(dss, 60, worst=True)
     nh = median_ms(lambda: numpy_has(rng, ellipses, target), max(2, repeats // 3))
     nd = median_ms(lambda: numpy_dss(rng, world, scenario, target), 2)
-    return h, nh, d, nd
+    return h, nh, d, d_max, nd
 
 
 def main() -> None:
@@ -123,12 +133,15 @@ def main() -> None:
     target = np.array(scenario.target)
     print(
         f"{'defenders':>9} | {'HAS ms':>7} | {'numpy HAS ms':>12} | {'ratio':>6} | {'DSS ms':>7} | "
-        f"{'numpy DSS ms':>12} | {'ratio':>6}"
+        f"{'DSS max ms':>10} | {'numpy DSS ms':>12} | {'ratio':>6}"
     )
-    print("-" * 80)
+    print("-" * 93)
     for n in (60, 120, 240):
-        h, nh, d, nd = measure(scenario, target, n, args.repeats)
-        print(f"{n:>9} | {h:>7.1f} | {nh:>12.1f} | {nh / h:>5.1f}x | {d:>7.1f} | {nd:>12.1f} | {nd / d:>5.1f}x")
+        h, nh, d, d_max, nd = measure(scenario, target, n, args.repeats)
+        print(
+            f"{n:>9} | {h:>7.1f} | {nh:>12.1f} | {nh / h:>5.1f}x | {d:>7.1f} | {d_max:>10.1f} | {nd:>12.1f} | "
+            f"{nd / d:>5.1f}x"
+        )
 
 
 if __name__ == "__main__":

@@ -91,3 +91,35 @@ def test_naive_is_repelled_by_near_defenders_only():
     np.testing.assert_allclose(free, [-0.5, 0.0])
     near = naive_accel(pos, TARGET, np.array([pos + [-10.0, 0.0]]))
     np.testing.assert_allclose(near, [-0.5 + 2.0 / 10.0, 0.0])
+
+
+def test_swarm_forecast_is_extended_between_re_anchors():
+    from attacker_planner.swarm_forecast import SwarmForecast
+
+    scenario = load_scenario("medium")
+    world = reset(scenario, 40, np.random.default_rng(0), 0.0)
+    for _ in range(300):
+        world = step(world, np.zeros(2), scenario, 10**9)
+    params = scenario.boids.as_array()
+    forecast = SwarmForecast(horizon=100, reanchor_ticks=30)
+    first = forecast.positions(
+        world.tick, world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, params
+    )
+    direct = simulate_swarm(
+        world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, params, 130
+    )[:, 0]
+    np.testing.assert_array_equal(first, direct[:100])
+    later = forecast.positions(
+        world.tick + 30,
+        world.defender_pos,
+        world.defender_vel,
+        world.waypoint_index,
+        scenario.waypoint_array,
+        params + 0.1,
+    )  # within tolerance: extended, not redone
+    np.testing.assert_array_equal(later, direct[30:130])
+    assert forecast.full_simulations_ == 1
+    forecast.positions(
+        world.tick + 31, world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, params
+    )  # too old: re-anchored on the given state
+    assert forecast.full_simulations_ == 2

@@ -17,6 +17,7 @@ import numpy as np
 
 from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.naive import naive_accel
+from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_msgs_py.convert import (
     MalformedMessageError,
     SwarmEstimate,
@@ -37,7 +38,6 @@ from swarm_msgs_py.runtime import (
     run_node,
 )
 from swarm_sim.params import BoidsParams
-from swarm_sim.world import simulate_swarm
 
 AccelStamped = message_type("geometry_msgs/msg/AccelStamped")
 EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
@@ -72,6 +72,7 @@ class PlannerNode(Node):
         self.mc = MonteCarloPlanner(
             np.random.default_rng(p["seed"]), p["rollouts"], p["horizon"], p["action_magnitude"]
         )
+        self.swarm = SwarmForecast(p["horizon"], p["reanchor_ticks"])
         self.cmd = self.create_publisher(AccelStamped, "/attacker/cmd_accel", QOS_RELIABLE_LATEST)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
         self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST)
@@ -138,9 +139,14 @@ class PlannerNode(Node):
                 world.attacker_pos, world.attacker_vel, world.target, world.target_radius, model["forecast"][index]
             )
         else:
-            defenders = simulate_swarm(
-                world.defender_pos, world.defender_vel, model["current"], model["waypoints"], model["params"], horizon
-            )[:, 0]
+            defenders = self.swarm.positions(
+                world.tick,
+                world.defender_pos,
+                world.defender_vel,
+                model["current"],
+                model["waypoints"],
+                model["params"].as_array(),
+            )
             margin = self.p["collision_margin"]
             plan = self.mc.plan_dss(
                 world.attacker_pos,
