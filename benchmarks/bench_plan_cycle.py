@@ -1,7 +1,8 @@
 """One full Monte Carlo plan cycle (|V| = 300 rollouts x h = 800 ticks) at 60, 120 and 240 defenders, for HAS
 rollouts (collisions with the predicted ellipse of each tick) and DSS rollouts (the estimated swarm's 800-tick
-simulation, extended between re-anchors as in the planner node, then collisions with it), against a straightforward numpy implementation of the same cycle
-(Python loop over ticks, brute-force distances) in the same run. One core.
+simulation, extended between re-anchors as in the planner node, then collisions with it), against a
+straightforward numpy implementation of the same cycle (Python loop over ticks, brute-force distances) in the
+same run. One core.
 
     python benchmarks/bench_plan_cycle.py [--repeats 10]
 """
