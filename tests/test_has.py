@@ -105,6 +105,6 @@ def test_coverage_on_medium_with_100_defenders(medium_100_run):
     observed, predicted, model = medium_100_run
     assert min(observed) > 0.90  # paper figure 8b: always above 90 %
     means = {lead: float(np.mean(v)) for lead, v in predicted.items()}
-    # Measured: 1 s 0.91, 5 s 0.70, 13 s 0.58 (the paper reports at least 0.60 at its lead times).
-    assert means[60] >= 0.85 and means[300] >= 0.60 and means[780] >= 0.50
+    # Measured: 1 s 0.917, 5 s 0.709, 13 s 0.613; the paper: at least 60 % in the predicted ellipses.
+    assert means[60] >= 0.85 and means[300] >= 0.65 and means[780] >= 0.60
     assert model.failures_ == 0

@@ -141,7 +141,7 @@ class EllipseForecaster:
 
     confidence: float = 0.999955
     sample_every: int = 10
-    window: int = 60
+    window: int = 40
     min_samples: int = 30
     horizon_ticks: int = 800
     t_mu: float = 0.15

@@ -54,7 +54,7 @@ PARAMETERS = (
         0.999955,
         ParameterDescriptor("HAS ellipse confidence (chi2, 2 dof)", from_value=0.5, to_value=0.99999999),
     ),
-    ParameterSpec("window", 60, ParameterDescriptor("HAS refit window, samples", from_value=10)),
+    ParameterSpec("window", 40, ParameterDescriptor("HAS refit window, samples", from_value=10)),
     ParameterSpec("t_mu", 0.15, ParameterDescriptor("HAS switch threshold on the mean", from_value=0.0)),
     ParameterSpec("t_sigma", 0.40, ParameterDescriptor("HAS switch threshold on the std", from_value=0.0)),
     ParameterSpec("simulations", 20, ParameterDescriptor("DSS n", from_value=2)),
