@@ -181,15 +181,3 @@ def test_simulate_swarm_batches_parameter_sets_like_single_worlds():
         )
         np.testing.assert_array_equal(batch[:, b], single[:, 0])
     assert not np.allclose(batch[-1, 0], batch[-1, 2])
-
-
-def test_threaded_neighbour_sums_equal_the_serial_ones_bit_for_bit():
-    rng = np.random.default_rng(9)
-    n = kernels.PARALLEL_MIN_AGENTS + 100
-    px, py = rng.normal(500, 120, n), rng.normal(500, 120, n)
-    vx, vy = rng.normal(size=n), rng.normal(size=n)
-    params = BoidsParams().as_array()
-    serial = np.zeros((2, n - 1)), np.zeros((2, n - 1))
-    kernels._flocking_accel_serial(px, py, vx, vy, n - 1, params, serial[0][0], serial[0][1])
-    kernels._flocking_accel_parallel(px, py, vx, vy, n - 1, params, serial[1][0], serial[1][1])
-    assert serial[0].tobytes() == serial[1].tobytes()

@@ -42,8 +42,6 @@ _RS, _RA, _RC, _WS, _WA, _WC, _MW, _VMAX, _FMAX, _VDRIVE = (
 )
 _CELLS_PER_RADIUS = 2.0
 """Grid cells per largest rule radius: smaller cells mean fewer candidates that are out of reach."""
-PARALLEL_MIN_AGENTS = 500
-"""From this many agents the neighbour sums are split across threads (numba prange over agents)."""
 _REASSOCIATE = {"reassoc", "nsz", "contract", "arcp"}
 """Fast-math flags of the neighbour sums: reassociation lets LLVM vectorize them (results stay deterministic).
 The kernels also use numpy's error model: a Python zero-division check in the inner loop would stop that."""
@@ -90,7 +88,8 @@ def grid_sort(px: np.ndarray, py: np.ndarray, cell: float):
     return order, starts, x0, y0, cols, rows
 
 
-def _flocking_accel_py(px, py, vx, vy, n_def, params, ax, ay):
+@nb.njit(cache=True, fastmath=_REASSOCIATE, error_model="numpy")
+def _flocking_accel(px, py, vx, vy, n_def, params, ax, ay):
     """Flocking acceleration of the first ``n_def`` agents; agents beyond n_def are neighbours only.
 
     Agents are sorted by grid cell (cells of r/2), so the candidates of one agent lie in a few contiguous
@@ -112,7 +111,7 @@ def _flocking_accel_py(px, py, vx, vy, n_def, params, ax, ay):
     order, starts, x0, y0, cols, rows = grid_sort(px, py, cell)
     sx, sy, ex, ey = px[order], py[order], vx[order], vy[order]
     rs2, ra2, rc2 = rs * rs, ra * ra, rc * rc
-    for s in nb.prange(m):
+    for s in range(m):
         i = order[s]
         if i >= n_def:
             continue
@@ -156,21 +155,6 @@ def _flocking_accel_py(px, py, vx, vy, n_def, params, ax, ay):
             fy += params[_WC] * gy
         ax[i] = fx
         ay[i] = fy
-
-
-_flocking_accel_serial = nb.njit(cache=True, fastmath=_REASSOCIATE, error_model="numpy")(_flocking_accel_py)
-_flocking_accel_parallel = nb.njit(cache=True, fastmath=_REASSOCIATE, error_model="numpy", parallel=True)(
-    _flocking_accel_py
-)
-
-
-@nb.njit(cache=True, inline="always")
-def _flocking_accel(px, py, vx, vy, n_def, params, ax, ay):
-    """The serial kernel, or the threaded one from ``PARALLEL_MIN_AGENTS`` agents on (same results)."""
-    if px.shape[0] >= PARALLEL_MIN_AGENTS:
-        _flocking_accel_parallel(px, py, vx, vy, n_def, params, ax, ay)
-    else:
-        _flocking_accel_serial(px, py, vx, vy, n_def, params, ax, ay)
 
 
 @nb.njit(cache=True, error_model="numpy")
