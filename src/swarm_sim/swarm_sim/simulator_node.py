@@ -136,6 +136,7 @@ class Simulator(Node):
         self.tick_cost = RollingStats(TICKS_PER_SECOND * 10)
         self.started_ns = time.monotonic_ns()
         self.tick_timer = None
+        self.first_tick_ns = 0
         self.ended_ns: int | None = None
         self.last_phase: int | None = None
         self.idle_due = dict.fromkeys(("poses", "markers", "diagnostics", "young_garbage", "old_garbage"), 0)
@@ -213,6 +214,8 @@ class Simulator(Node):
             return
         timer = self.tick_timer
         t0 = time.monotonic_ns()
+        if timer.calls == 1:
+            self.first_tick_ns = t0
         self.jitter.add((timer.actual_call_time_ns - timer.expected_call_time_ns) / 1e6)
         self.world = step(self.world, self.current_command(t0), self.scenario, self.time_limit_ticks)
         self.publish_state()
@@ -284,11 +287,11 @@ class Simulator(Node):
 
     def publish_diagnostics(self) -> None:
         timer = self.tick_timer
-        elapsed = (time.monotonic_ns() - self.started_ns) / 1e9
+        span = (timer.actual_call_time_ns - self.first_tick_ns) / 1e9 if timer and timer.calls > 1 else 0.0
         values: dict[str, Any] = {
             "tick": self.world.tick,
             "rate_hz_target": self.p["rate_hz"],
-            "rate_hz_achieved": timer.calls / elapsed if timer and elapsed > 0 else 0.0,
+            "rate_hz_achieved": (timer.calls - 1) / span if span > 0 else 0.0,
             "overruns": timer.overruns if timer else 0,
             **self.jitter.summary("jitter_ms"),
             **self.tick_cost.summary("tick_cost_ms"),
