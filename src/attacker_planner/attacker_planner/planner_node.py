@@ -58,6 +58,14 @@ PARAMETERS = (
         float,
     ),
     ParameterSpec(
+        "reanchor_ticks",
+        60,
+        ParameterDescriptor(
+            "DSS: re-simulate the swarm from the newest state at least this often (extend it in between)",
+            from_value=0,
+        ),
+    ),
+    ParameterSpec(
         "stale_ticks", 120, ParameterDescriptor("model output older than this falls back to naive", from_value=1)
     ),
 )
