@@ -105,10 +105,19 @@ def _args(params: dict[str, Any], extra: list[str]) -> list[str]:
     return out
 
 
-def _die_with_parent() -> None:
-    """In the child: get SIGTERM when the launcher dies, however it dies."""
-    libc = ctypes.CDLL("libc.so.6", use_errno=True)
-    libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+NICENESS = {"simulator": 0, "model": 5, "planner": 5, "recorder": 2}
+"""The simulator keeps the world's time: when the CPUs are busy, the thinking nodes yield to it."""
+
+
+def _child_setup(niceness: int):
+    def setup() -> None:
+        """In the child: get SIGTERM when the launcher dies, however it dies; lower the priority."""
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        if niceness:
+            os.nice(niceness)
+
+    return setup
 
 
 class _Monitor(Node):
@@ -156,7 +165,7 @@ class Episode:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,
-                preexec_fn=_die_with_parent,
+                preexec_fn=_child_setup(NICENESS[name]),
             )
 
     def _log_tail(self, name: str, lines: int = 5) -> str:

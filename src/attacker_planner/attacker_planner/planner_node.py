@@ -96,8 +96,22 @@ class PlannerNode(Node):
         self.counts = {"decisions": 0, "naive_fallbacks": 0, "states_dropped": 0, "model_dropped": 0}
         self.cycle = RollingStats(300)
         self.started = time.monotonic()
+        self.warm_up()
         self.create_timer(0.001, self.decide)
         self.create_timer(1.0, self.publish_diagnostics)
+
+    def warm_up(self) -> None:
+        """Compile (or load) the rollout kernels before the episode, so that the first plan is not late."""
+        here, target = np.array([600.0, 500.0]), np.array([550.0, 500.0])
+        if self.kind == "has":
+            self.mc.plan_has(
+                here, np.zeros(2), target, 10.0, np.tile([0.0, 0.0, 1.0, 1.0, 0.0], (self.p["horizon"], 1))
+            )
+        elif self.kind == "dss":
+            swarm = SwarmForecast(self.p["horizon"]).positions(
+                0, np.zeros((2, 2)), np.zeros((2, 2)), 0, np.zeros((1, 2)), BoidsParams().as_array()
+            )
+            self.mc.plan_dss(here, np.zeros(2), target, 10.0, swarm, 6.0)
 
     def on_state(self, msg: Any) -> None:
         try:

@@ -104,6 +104,15 @@ class ParameterLearner:
         low, high = RANGES[name]
         return float(np.clip(current + step, low, high))
 
+    def warm_up(self) -> None:
+        """Compile (or load) the batched simulation once, on a two-defender world, leaving no trace."""
+        rng, estimate, rates = self.rng, dict(self.estimate_), dict(self.rates_)
+        self.rng = np.random.default_rng(0)
+        two = np.array([[0.0, 0.0], [10.0, 0.0]])
+        self.iterate(two, np.zeros((2, 2)), two, np.zeros((1, 2)), 0)
+        self.rng, self.estimate_, self.rates_ = rng, estimate, rates
+        self.iteration_, self.error_ = 0, float("nan")
+
     def iterate(self, start_pos, start_vel, end_pos, waypoints, waypoint_index) -> None:
         """One learning iteration from the state ``horizon`` ticks ago to the positions observed now."""
         base = self.params().as_array()

@@ -91,6 +91,8 @@ class ModelNode(Node):
         self.dropped = 0
         self.cycle = RollingStats(300)
         self.cycles = 0
+        if self.kind != "has":
+            self.dss.learner.warm_up()
         self.create_timer(0.002, self.run_cycle)
         self.create_timer(1.0, self.publish_diagnostics)
 
