@@ -123,3 +123,13 @@ def test_swarm_forecast_is_extended_between_re_anchors():
         world.tick + 31, world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, params
     )  # too old: re-anchored on the given state
     assert forecast.full_simulations_ == 2
+
+
+def test_inside_the_predicted_swarm_the_shortest_way_out_wins():
+    planner = MonteCarloPlanner(np.random.default_rng(4), horizon=200)
+    start = TARGET + [300.0, 0.0]
+    # the attacker sits inside the left edge of a wide ellipse: every rollout collides, leftwards ones least
+    ellipses = np.tile([start[0] + 95.0, start[1], 100.0, 100.0, 0.0], (200, 1))
+    plan = planner.plan_has(start, np.zeros(2), TARGET, 10.0, ellipses)
+    assert np.isneginf(plan.rewards).all()
+    assert plan.action[0] < -0.09  # heads out of the ellipse the shortest way

@@ -105,7 +105,7 @@ def _args(params: dict[str, Any], extra: list[str]) -> list[str]:
     return out
 
 
-NICENESS = {"simulator": 0, "model": 5, "planner": 5, "recorder": 2}
+NICENESS = {"simulator": 0, "model": 10, "planner": 10, "recorder": 5}
 """The simulator keeps the world's time: when the CPUs are busy, the thinking nodes yield to it."""
 
 

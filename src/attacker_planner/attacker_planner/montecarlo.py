@@ -46,8 +46,13 @@ def score(paths: np.ndarray, collided: np.ndarray, target: np.ndarray, target_ra
     return np.where(hit < reach, -np.inf, np.where(reach < paths.shape[0], 1.0, -closest))
 
 
-def choose(actions: np.ndarray, rewards: np.ndarray) -> Plan:
-    best = int(np.argmax(rewards))
+def choose(actions: np.ndarray, rewards: np.ndarray, collided: np.ndarray) -> Plan:
+    """The best action; when every rollout collides (the attacker is already inside the predicted swarm),
+    the one that spends the fewest ticks in collision, rather than an arbitrary one."""
+    if np.all(np.isneginf(rewards)):
+        best = int(np.argmin(collided.sum(axis=0)))
+    else:
+        best = int(np.argmax(rewards))
     return Plan(actions[best].copy(), float(rewards[best]), rewards, actions)
 
 
@@ -135,10 +140,10 @@ class MonteCarloPlanner:
         """HAS: ``ellipses`` (h, 5) is the predicted ellipse for each of the next h ticks."""
         actions, paths = self.paths(attacker_pos, attacker_vel)
         collided = ellipse_collisions(paths, ellipses[: self.horizon])
-        return choose(actions, score(paths, collided, np.asarray(target), target_radius))
+        return choose(actions, score(paths, collided, np.asarray(target), target_radius), collided)
 
     def plan_dss(self, attacker_pos, attacker_vel, target, target_radius, defenders: np.ndarray, margin: float) -> Plan:
         """DSS: ``defenders`` (h, N, 2) are the simulated defender positions for each of the next h ticks."""
         actions, paths = self.paths(attacker_pos, attacker_vel)
         collided = defender_collisions(paths, defenders[: self.horizon], margin)
-        return choose(actions, score(paths, collided, np.asarray(target), target_radius))
+        return choose(actions, score(paths, collided, np.asarray(target), target_radius), collided)
