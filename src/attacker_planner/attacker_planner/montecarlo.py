@@ -49,10 +49,8 @@ def score(paths: np.ndarray, collided: np.ndarray, target: np.ndarray, target_ra
 def choose(actions: np.ndarray, rewards: np.ndarray, collided: np.ndarray) -> Plan:
     """The best action; when every rollout collides (the attacker is already inside the predicted swarm),
     the one that spends the fewest ticks in collision, rather than an arbitrary one."""
-    if np.all(np.isneginf(rewards)):
-        best = int(np.argmin(collided.sum(axis=0)))
-    else:
-        best = int(np.argmax(rewards))
+    trapped = np.all(np.isneginf(rewards))
+    best = int(np.argmin(collided.sum(axis=0))) if trapped else int(np.argmax(rewards))
     return Plan(actions[best].copy(), float(rewards[best]), rewards, actions)
 
 
