@@ -298,9 +298,16 @@ def format_report(r: dict[str, Any]) -> str:
     lines.append(
         f"planner {cfg['planner']}, scenario {cfg['scenario']}, {cfg['defenders']} defenders, seed {cfg['seed']}"
     )
+    sim = r["simulator"]
+    if sim:
+        lines.append(
+            f"simulator: {float(sim.get('rate_hz_achieved', 0)):.3f} Hz, tick jitter p99 "
+            f"{float(sim.get('jitter_ms_p99', 0)):.3f} ms, {sim.get('overruns', '?')} overruns"
+        )
     if r["tick_interval_ms"]:
         lines.append(
-            f"tick interval p50 {r['tick_interval_ms']['p50']:.3f} ms, jitter p99 {r['tick_jitter_ms_p99']:.3f} ms"
+            f"states arrived at the recorder every {r['tick_interval_ms']['p50']:.3f} ms (p50), "
+            f"arrival jitter p99 {r['tick_jitter_ms_p99']:.3f} ms"
         )
     if r["decisions_per_s"]:
         lat = r["command_latency_ticks"]
