@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from swarm_msgs_py.convert import WorldArrays, pack_world_state, unpack_world_state
+from swarm_msgs_py.convert import pack_world_state, unpack_world_state
 from swarm_msgs_py.runtime import (
     QOS_DEFAULT,
     Context,
@@ -29,7 +29,7 @@ from swarm_msgs_py.runtime import (
 from swarm_msgs_py.runtime.discovery import discovery_from_env
 
 sys.path.insert(0, os.path.dirname(__file__))
-from bench_serialization import PoseArray, pose_array_message, pose_array_positions
+from bench_serialization import PoseArray, pose_array_message, pose_array_positions, world
 
 WARM_UP_S = 1.0
 PARAMETERS = (
@@ -46,19 +46,7 @@ class Talker(Node):
     def __init__(self) -> None:
         super().__init__("latency_talker")
         self.p = self.declare_parameters(PARAMETERS)
-        rng = np.random.default_rng(0)
-        n = self.p["defenders"]
-        self.world = WorldArrays(
-            0,
-            0,
-            rng.uniform(0, 1000, (n, 2)),
-            rng.normal(size=(n, 2)),
-            np.zeros(2),
-            np.zeros(2),
-            np.array([550.0, 500.0]),
-            10.0,
-            6.0,
-        )
+        self.world = world(self.p["defenders"])
         cls = message_type("swarm_msgs/msg/WorldState") if self.p["kind"] == "world_state" else PoseArray
         self.pub = self.create_publisher(cls, "/bench/latency", QOS_DEFAULT)
         self.sent = 0
