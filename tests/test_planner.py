@@ -93,7 +93,7 @@ def test_naive_is_repelled_by_near_defenders_only():
     np.testing.assert_allclose(near, [-0.5 + 2.0 / 10.0, 0.0])
 
 
-def test_swarm_forecast_is_extended_between_re_anchors():
+def test_swarm_forecast_is_extended_and_re_anchored_a_chunk_at_a_time():
     from attacker_planner.swarm_forecast import SwarmForecast
 
     scenario = load_scenario("medium")
@@ -101,28 +101,29 @@ def test_swarm_forecast_is_extended_between_re_anchors():
     for _ in range(300):
         world = step(world, np.zeros(2), scenario, 10**9)
     params = scenario.boids.as_array()
-    forecast = SwarmForecast(horizon=100, reanchor_ticks=30)
-    first = forecast.positions(
-        world.tick, world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, params
-    )
-    direct = simulate_swarm(
-        world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, params, 130
-    )[:, 0]
+    wps = scenario.waypoint_array
+    forecast = SwarmForecast(horizon=100, reanchor_ticks=30, max_age_ticks=90, chunk=40)
+    first = forecast.positions(world.tick, world.defender_pos, world.defender_vel, world.waypoint_index, wps, params)
+    direct = simulate_swarm(world.defender_pos, world.defender_vel, world.waypoint_index, wps, params, 200)[:, 0]
     np.testing.assert_array_equal(first, direct[:100])
     later = forecast.positions(
-        world.tick + 30,
-        world.defender_pos,
-        world.defender_vel,
-        world.waypoint_index,
-        scenario.waypoint_array,
-        params + 0.1,
-    )  # within tolerance: extended, not redone
-    np.testing.assert_array_equal(later, direct[30:130])
+        world.tick + 20, world.defender_pos, world.defender_vel, world.waypoint_index, wps, params + 0.1
+    )  # same swarm within tolerance: extended, not redone
+    np.testing.assert_array_equal(later, direct[20:120])
+    # from age 30 on, a run anchored on the state given then is built 40 ticks per call, then swapped in
+    anchor = step(world, np.zeros(2), scenario, 10**9)
+    outputs = [
+        forecast.positions(
+            world.tick + 30 + 2 * k, anchor.defender_pos, anchor.defender_vel, anchor.waypoint_index, wps, params
+        )
+        for k in range(3)
+    ]
+    np.testing.assert_array_equal(outputs[0], direct[30:130])  # still the old run while the new one grows
+    fresh = simulate_swarm(anchor.defender_pos, anchor.defender_vel, anchor.waypoint_index, wps, params, 110)[:, 0]
+    np.testing.assert_array_equal(outputs[2], fresh[4:104])  # the new run, anchored at tick + 30
     assert forecast.full_simulations_ == 1
-    forecast.positions(
-        world.tick + 31, world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, params
-    )  # too old: re-anchored on the given state
-    assert forecast.full_simulations_ == 2
+    forecast.positions(world.tick + 200, world.defender_pos, world.defender_vel, world.waypoint_index, wps, params)
+    assert forecast.full_simulations_ == 2  # too old: redone at once
 
 
 def test_inside_the_predicted_swarm_the_shortest_way_out_wins():

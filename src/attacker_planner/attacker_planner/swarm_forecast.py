@@ -1,11 +1,13 @@
 """The DSS planner's view of the swarm's future: one simulation of the estimated swarm serves all rollouts
 (the swarm's future does not depend on the attacker's action in the model), and it is reused by the next
-cycles: as time advances, the simulation is only extended by the ticks that passed, and it is re-anchored
-on the newest observed state every ``reanchor_ticks`` or when the estimate changes."""
+cycles. As time advances the simulation is extended by the ticks that passed; meanwhile a fresh one,
+anchored on a newer observed state, is built ``chunk`` ticks per cycle and replaces it once complete, so
+that no cycle pays for a whole re-simulation. Only a forecast older than ``max_age_ticks``, or of another
+swarm, is redone at once."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -13,30 +15,63 @@ from swarm_sim import kernels
 
 
 @dataclass
+class _Run:
+    """A simulation in progress: its first tick, the positions so far and the state after the last one."""
+
+    start_tick: int
+    positions: list[np.ndarray]
+    pos: np.ndarray
+    vel: np.ndarray
+    idx: np.ndarray
+    params: np.ndarray
+    ticks: int = 0
+
+    def extend(self, waypoints: np.ndarray, ticks: int, waypoint_radius: float) -> None:
+        out = np.empty((ticks, 1, *self.pos.shape[1:]))
+        kernels.simulate_defenders(
+            self.pos, self.vel, self.idx, waypoints, self.params[None], ticks, waypoint_radius, out
+        )
+        self.positions.append(out[:, 0])
+        self.ticks += ticks
+
+    def window(self, tick: int, horizon: int) -> np.ndarray:
+        if len(self.positions) > 1:
+            self.positions = [np.concatenate(self.positions)]
+        offset = tick - self.start_tick
+        return self.positions[0][offset : offset + horizon]
+
+
+@dataclass
 class SwarmForecast:
     horizon: int = 800
     reanchor_ticks: int = 60
+    max_age_ticks: int = 240
+    chunk: int = 100
     parameter_tolerance: float = 0.5
     waypoint_radius: float = 5.0
-    start_tick_: int = -1
-    positions_: np.ndarray | None = None
-    state_: tuple | None = None
-    key_: tuple | None = None
-    full_simulations_: int = 0
+    current_: _Run | None = None
+    pending_: _Run | None = None
+    waypoints_: np.ndarray | None = None
+    full_simulations_: int = field(default=0)
 
-    def _simulate(self, pos, vel, idx, waypoints, params, ticks) -> np.ndarray:
-        out = np.empty((ticks, 1, *pos.shape[1:]))
-        kernels.simulate_defenders(pos, vel, idx, waypoints, params, ticks, self.waypoint_radius, out)
-        return out[:, 0]
+    def _start(self, tick, defender_pos, defender_vel, current_waypoint, params) -> _Run:
+        return _Run(
+            tick,
+            [],
+            defender_pos[None].astype(np.float64, copy=True),
+            defender_vel[None].astype(np.float64, copy=True),
+            np.array([current_waypoint], dtype=np.int64),
+            params.copy(),
+        )
 
-    def _same_model(self, params: np.ndarray, waypoints: np.ndarray) -> bool:
-        if self.key_ is None:
-            return False
-        old_params, old_waypoints = self.key_
+    def _usable(self, run: _Run | None, tick: int, n: int, params: np.ndarray, waypoints: np.ndarray) -> bool:
         return (
-            old_waypoints.shape == waypoints.shape
-            and np.array_equal(old_waypoints, waypoints)
-            and float(np.max(np.abs(old_params - params))) <= self.parameter_tolerance
+            run is not None
+            and 0 <= tick - run.start_tick <= self.max_age_ticks
+            and run.pos.shape[1] == n
+            and self.waypoints_ is not None
+            and np.array_equal(self.waypoints_, waypoints)
+            and float(np.max(np.abs(run.params - params))) <= self.parameter_tolerance
         )
 
     def positions(
@@ -51,25 +86,23 @@ class SwarmForecast:
         """Predicted defender positions for ticks tick+1 .. tick+horizon, shape (horizon, N, 2)."""
         params = np.asarray(params, dtype=np.float64)
         waypoints = np.asarray(waypoints, dtype=np.float64)
-        age = tick - self.start_tick_
-        fresh = (
-            self.positions_ is None
-            or not 0 <= age <= self.reanchor_ticks
-            or self.positions_.shape[1] != len(defender_pos)
-            or not self._same_model(params, waypoints)
-        )
-        if fresh:
-            pos = defender_pos[None].astype(np.float64, copy=True)
-            vel = defender_vel[None].astype(np.float64, copy=True)
-            idx = np.array([current_waypoint], dtype=np.int64)
-            self.positions_ = self._simulate(pos, vel, idx, waypoints, params[None], self.horizon)
-            self.state_ = (pos, vel, idx)
-            self.start_tick_, self.key_ = tick, (params, waypoints)
+        n = len(defender_pos)
+        if not self._usable(self.current_, tick, n, params, waypoints):
+            self.waypoints_ = waypoints.copy()
+            self.current_ = self._start(tick, defender_pos, defender_vel, current_waypoint, params)
+            self.current_.extend(waypoints, self.horizon, self.waypoint_radius)
+            self.pending_ = None
             self.full_simulations_ += 1
-            return self.positions_
-        missing = age + self.horizon - len(self.positions_)
+            return self.current_.window(tick, self.horizon)
+        if self.pending_ is None and tick - self.current_.start_tick >= self.reanchor_ticks:
+            self.pending_ = self._start(tick, defender_pos, defender_vel, current_waypoint, params)
+        if self.pending_ is not None:
+            needed = tick - self.pending_.start_tick + self.horizon
+            self.pending_.extend(waypoints, min(self.chunk, needed - self.pending_.ticks), self.waypoint_radius)
+            if self.pending_.ticks >= needed:
+                self.current_, self.pending_ = self.pending_, None
+        run = self.current_
+        missing = tick - run.start_tick + self.horizon - run.ticks
         if missing > 0:
-            pos, vel, idx = self.state_
-            tail = self._simulate(pos, vel, idx, waypoints, self.key_[0][None], missing)
-            self.positions_ = np.concatenate([self.positions_, tail])
-        return self.positions_[age : age + self.horizon]
+            run.extend(waypoints, missing, self.waypoint_radius)
+        return run.window(tick, self.horizon)
