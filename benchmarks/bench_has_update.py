@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 from statsmodels.tsa.arima.model import ARIMA
 
-from swarm_models.forecast import ORDER_O, ORDER_O_PRIME, EllipseForecaster
+from swarm_models.has.forecast import ORDER_O, ORDER_O_PRIME, EllipseForecaster
 from swarm_sim.scenario import TICKS_PER_SECOND, load_scenario
 from swarm_sim.world import reset, step
 

@@ -17,7 +17,7 @@ import numpy as np
 from attacker_planner.kinematics import sample_actions
 from attacker_planner.montecarlo import MonteCarloPlanner, score
 from attacker_planner.swarm_forecast import SwarmForecast
-from swarm_models.forecast import EllipseForecaster
+from swarm_models.has.forecast import EllipseForecaster
 from swarm_sim.reference import tick_reference
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, step

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from swarm_models import forecast as forecast_module
-from swarm_models.ellipse import Ellipse, chi2_scale, coverage, fit_ellipse, inside
-from swarm_models.forecast import EllipseForecaster, SeriesForecaster, deltas
+from swarm_models.has import forecast as forecast_module
+from swarm_models.has.ellipse import Ellipse, chi2_scale, coverage, fit_ellipse, inside
+from swarm_models.has.forecast import EllipseForecaster, SeriesForecaster, deltas
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, step
 

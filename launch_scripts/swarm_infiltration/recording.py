@@ -25,7 +25,7 @@ from mcap.stream_reader import StreamReader
 
 from swarm_infiltration.recorder import METADATA_NAME
 from swarm_infiltration.render import render
-from swarm_models.ellipse import Ellipse, coverage
+from swarm_models.has.ellipse import Ellipse, coverage
 from swarm_msgs_py.convert import stamp_ns, unpack_ellipse_forecast, unpack_world_state
 from swarm_msgs_py.diagnostics import values_of
 from swarm_msgs_py.runtime import Context, Node, message_type

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from swarm_models.dss import DSSModel
-from swarm_models.forecast import EllipseForecaster
+from swarm_models.has.forecast import EllipseForecaster
 from swarm_msgs_py.convert import (
     EllipseSeries,
     MalformedMessageError,

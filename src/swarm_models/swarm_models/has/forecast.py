@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from statsmodels.tsa.arima.model import ARIMA
 
-from swarm_models.ellipse import Ellipse, chi2_scale, fit_ellipse
+from swarm_models.has.ellipse import Ellipse, chi2_scale, fit_ellipse
 
 PARAMETERS = Ellipse._fields
 ORDER_O = (2, 1, 3)
