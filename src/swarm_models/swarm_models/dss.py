@@ -37,6 +37,7 @@ class WaypointLearner:
     observe_ticks: int = 1000
     every: int = 10
     beta_deg: float = 10.0
+    lookahead_px: float = 120.0
     samples_: list = field(default_factory=list)
     waypoints_: np.ndarray | None = None
 
@@ -49,8 +50,23 @@ class WaypointLearner:
             self.waypoints_ = simplify(np.array(self.samples_), self.beta_deg)
 
     def current(self, positions: np.ndarray, velocities: np.ndarray) -> int:
-        """Current waypoint of the swarm, from its centroid and mean heading (paper 3.2.2)."""
-        return current_waypoint(self.waypoints_, positions.mean(axis=0), velocities.mean(axis=0))
+        """Current waypoint of the swarm: the paper's estimate (3.2.2, from the centroid and mean heading),
+        then ``lookahead_px`` further along W~.
+
+        W~ is the centroid's path sampled every 10 ticks, so its points are about 20 px apart and the
+        paper's estimate lies just ahead of the centroid: simulated defenders at the swarm's front would be
+        pulled backwards. The true waypoints lie far ahead; looking ahead along the path corrects the pull
+        (it is what lets parameter learning find r_s with learned waypoints).
+        """
+        index = current_waypoint(self.waypoints_, positions.mean(axis=0), velocities.mean(axis=0))
+        steps = np.linalg.norm(np.roll(self.waypoints_, -1, axis=0) - self.waypoints_, axis=1)
+        travelled = 0.0
+        for _ in range(len(self.waypoints_) - 1):
+            if travelled + steps[index] > self.lookahead_px:
+                break
+            travelled += steps[index]
+            index = (index + 1) % len(self.waypoints_)
+        return index
 
 
 @dataclass
