@@ -92,6 +92,10 @@ def test_dss_model_learns_only_after_the_observation_phase():
     assert 0 <= model.current_waypoint() < len(model.waypoints.waypoints_)
     with pytest.raises(ValueError, match="expected one of dss1, dss3"):
         DSSModel("dss2")
+    empty = DSSModel("dss1", observe_ticks=10)
+    for tick in range(1, 40):
+        empty.observe(tick, np.zeros((0, 2)), np.zeros((0, 2)))
+    assert not empty.iterate() and empty.current_waypoint() == -1 and empty.waypoints.samples_ == []
 
 
 @pytest.mark.slow

@@ -173,6 +173,8 @@ class DSSModel:
         self.states_ = deque(maxlen=4 * self.horizon)
 
     def observe(self, tick: int, positions: np.ndarray, velocities: np.ndarray) -> None:
+        if len(positions) == 0:
+            return  # no swarm, nothing to learn from
         self.waypoints.observe(positions, tick)
         if not self.states_ or tick > self.states_[-1][0]:
             self.states_.append((tick, positions, velocities))
