@@ -283,3 +283,21 @@ def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path):
     assert len(estimates[-1].waypoint_x) >= 3 and 0 <= estimates[-1].current_waypoint < len(estimates[-1].waypoint_x)
     # the planner moved the attacker with the model, not with the naive fallback
     assert summary["naive_fallbacks"] is not None and summary["naive_fallbacks"] < 30
+
+
+def test_offered_qos_profiles_are_plain_rosbag2_yaml():
+    import yaml
+
+    from swarm_infiltration.recorder import offered_qos_yaml
+    from swarm_msgs_py.runtime import QOS_LATCHED
+
+    text = offered_qos_yaml(QOS_LATCHED)
+    assert "&" not in text and "*" not in text  # no YAML anchors: every reader parses it
+    (profile,) = yaml.safe_load(text)
+    assert (profile["history"], profile["depth"], profile["reliability"], profile["durability"]) == (
+        "keep_last",
+        1,
+        "reliable",
+        "transient_local",
+    )
+    assert profile["deadline"] == {"sec": 9223372036, "nsec": 854775807}

@@ -50,14 +50,11 @@ PARAMETERS = (
 def offered_qos_yaml(qos: QoSProfile) -> str:
     """rosbag2 (Jazzy) ``offered_qos_profiles`` metadata for one publisher with this profile."""
     profile = {
-        "history": "keep_last",
-        "depth": qos.depth,
-        "reliability": qos.reliability.value,
-        "durability": qos.durability.value,
-        "deadline": _INFINITE,
-        "lifespan": _INFINITE,
+        **qos.as_dict(),
+        "deadline": dict(_INFINITE),
+        "lifespan": dict(_INFINITE),
         "liveliness": "automatic",
-        "liveliness_lease_duration": _INFINITE,
+        "liveliness_lease_duration": dict(_INFINITE),
         "avoid_ros_namespace_conventions": False,
     }
     return yaml.safe_dump([profile], sort_keys=False)
