@@ -4,6 +4,9 @@
                            [--seed N] [--record FILE] [--rate-hz R] [--time-limit-s T] [--json]
     swarm-infiltration replay FILE [--rate R]
     swarm-infiltration report FILE [--json] [--png OUT]
+    swarm-infiltration sweep --out DIR [--scenarios ...] [--defenders ...] [--planners ...] [--repeats N]
+                             [--seed N] [--concurrency N | --ray-address ADDR] [--keep-recordings]
+    swarm-infiltration plot DIR
 
 Exit status: 0 when the command ran (whatever the episode's outcome), 2 for usage errors, 1 when a node
 failed.
@@ -16,7 +19,8 @@ import json
 import sys
 from pathlib import Path
 
-from swarm_infiltration import recording
+from swarm_infiltration import plots, recording
+from swarm_infiltration import sweep as sweeping
 from swarm_infiltration.launcher import PLANNERS, Episode, EpisodeConfig, EpisodeFailedError
 from swarm_sim.scenario import ScenarioError, load_scenario
 
@@ -81,6 +85,21 @@ def parser() -> argparse.ArgumentParser:
     report.add_argument("file")
     report.add_argument("--json", action="store_true")
     report.add_argument("--png", metavar="OUT", help="draw the run to this PNG file")
+    sweep = sub.add_parser("sweep", help="run a campaign of episodes; resumable (paper 4.2)")
+    sweep.add_argument("--out", type=Path, required=True, help="results folder (resumed when it exists)")
+    sweep.add_argument("--scenarios", nargs="+", default=["medium", "hard"], metavar="SCENARIO")
+    sweep.add_argument("--defenders", nargs="+", type=_positive(int), default=[60, 120, 240], metavar="N")
+    sweep.add_argument("--planners", nargs="+", choices=PLANNERS, default=list(PLANNERS), metavar="PLANNER")
+    sweep.add_argument("--repeats", type=_positive(int), default=30, help="episodes per configuration (30)")
+    sweep.add_argument("--seed", type=_positive(int), default=0, help="seed of the first repeat (0)")
+    sweep.add_argument("--rate-hz", type=_positive(float), default=60.0, help="simulator ticks per second (60)")
+    sweep.add_argument("--time-limit-s", type=_positive(float), default=300.0, help="sim-time limit (300)")
+    sweep.add_argument("--concurrency", type=_positive(int), default=1, help="episodes at once, locally (1)")
+    sweep.add_argument("--ray-address", metavar="ADDR", help="run the episodes as tasks on this Ray cluster")
+    sweep.add_argument("--cpus-per-episode", type=_positive(float), default=1.0, help="Ray CPUs per task (1)")
+    sweep.add_argument("--keep-recordings", action="store_true", help="keep each MCAP under DIR/recordings")
+    plot = sub.add_parser("plot", help="figures 5-9 and the results table of a sweep folder")
+    plot.add_argument("folder", type=Path)
     return top
 
 
@@ -128,6 +147,55 @@ def run_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def sweep_command(args: argparse.Namespace) -> int:
+    for scenario in args.scenarios:
+        try:
+            load_scenario(scenario)
+        except ScenarioError as exc:
+            print(f"swarm-infiltration sweep: error: --scenarios: {exc}", file=sys.stderr)
+            return 2
+    if args.repeats == 0 or args.concurrency == 0 or 0 in args.defenders:
+        print("swarm-infiltration sweep: error: --repeats, --concurrency and --defenders must be >= 1", file=sys.stderr)
+        return 2
+    if args.ray_address:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            print(
+                "swarm-infiltration sweep: error: --ray-address needs Ray: pip install 'swarm-infiltration[ray]'",
+                file=sys.stderr,
+            )
+            return 2
+    specs = sweeping.plan_episodes(
+        args.scenarios,
+        args.defenders,
+        args.planners,
+        args.repeats,
+        args.seed,
+        rate_hz=args.rate_hz,
+        time_limit_s=args.time_limit_s,
+    )
+    try:
+        ran, skipped, failures = sweeping.sweep(
+            specs,
+            args.out,
+            concurrency=args.concurrency,
+            ray_address=args.ray_address,
+            cpus_per_episode=args.cpus_per_episode,
+            keep_recordings=args.keep_recordings,
+        )
+    except sweeping.SweepError as exc:
+        print(f"swarm-infiltration sweep: error: {exc}", file=sys.stderr)
+        return 2
+    for line in failures:
+        print(f"swarm-infiltration sweep: episode failed: {line}", file=sys.stderr)
+    print(
+        f"{ran - len(failures)} episodes run, {skipped} already finished, {len(failures)} failed; "
+        f"results in {args.out / sweeping.RESULTS_FILE}"
+    )
+    return 1 if failures else 0
+
+
 def format_summary(s: dict) -> str:
     time_text = f"{s['time_to_target_s']:.2f} s" if s["time_to_target_s"] is not None else "-"
     lines = [
@@ -149,7 +217,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "run":
         return run_command(args)
 
-    return recording.replay_command(args) if args.command == "replay" else recording.report_command(args)
+    commands = {
+        "replay": recording.replay_command,
+        "report": recording.report_command,
+        "sweep": sweep_command,
+        "plot": plots.plot_command,
+    }
+    return commands[args.command](args)
 
 
 if __name__ == "__main__":

@@ -202,18 +202,24 @@ def has_coverage(states: dict[int, np.ndarray], forecasts: list[Any]) -> dict[st
 
 
 def dss_errors(estimates: list[Any], truth: BoidsParams) -> dict[str, Any]:
-    """Normalised squared error ((p~ - p) / p)^2 of each learned parameter, first and last (paper fig. 8a)."""
+    """Normalised squared error ((p~ - p) / p)^2 of each learned parameter: first, last, and the learning
+    curve as [seconds since tick 0, error] at most once per second (paper figure 8a)."""
     if not estimates:
         return {}
     out: dict[str, Any] = {"iterations": estimates[-1].iteration}
+    values = [dict(zip(e.parameter_names, e.parameter_values, strict=True)) for e in estimates]
+    seconds = [e.source_tick / TICKS_PER_SECOND for e in estimates]
+    sampled = [i for i in range(len(estimates)) if i == 0 or int(seconds[i]) > int(seconds[i - 1])]
     for name in estimates[-1].parameter_names:
         true = getattr(truth, name)
-        curve = [
-            ((dict(zip(e.parameter_names, e.parameter_values, strict=True))[name] - true) / true) ** 2
-            for e in estimates
-        ]
-        last = dict(zip(estimates[-1].parameter_names, estimates[-1].parameter_values, strict=True))[name]
-        out[name] = {"final": last, "true": true, "nse_first": curve[0], "nse_final": curve[-1]}
+        curve = [((v[name] - true) / true) ** 2 for v in values]
+        out[name] = {
+            "final": values[-1][name],
+            "true": true,
+            "nse_first": curve[0],
+            "nse_final": curve[-1],
+            "curve": [[round(seconds[i], 3), curve[i]] for i in sampled],
+        }
     return out
 
 

@@ -1,0 +1,308 @@
+"""``swarm-infiltration sweep``: the experiment campaign of paper 4.2 — every combination of scenario, number
+of defenders and planner, repeated with seeds ``seed .. seed + repeats - 1`` (the same seeds for every
+configuration, so the attacker's start bearing is paired across planners).
+
+Each episode is a real node graph started through the launcher (``swarm-infiltration run``) in real time, on
+a ROS domain of its own: the domain is claimed with an exclusive file lock on the machine that runs the
+episode, so concurrent episodes, and concurrent sweeps, never hear each other. Monte Carlo episodes are
+recorded and measured with ``report`` (DSS learning curves, HAS ellipse coverage) by the task itself, so a
+cluster task returns a finished row. Rows are appended to ``OUT/results.csv`` as episodes finish; a rerun
+with the same ``--out`` skips the episodes already there. Episodes run in a local process pool, or with
+``--ray-address`` as Ray tasks on a cluster (one task per episode, reserving ``--cpus-per-episode`` CPUs).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import fcntl
+import json
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from swarm_infiltration.launcher import OBSERVE_TICKS, START_TIMEOUT_S
+from swarm_infiltration.recording import read_recording, report
+from swarm_msgs_py import __version__
+from swarm_sim.params import PARAMETER_NAMES
+from swarm_sim.scenario import TICKS_PER_SECOND
+
+RESULTS_FILE = "results.csv"
+DOMAIN_IDS = range(101, 233)
+"""Domains a sweep may claim: above those of the tests (1-100), below Cyclone DDS's port-mapping limit (232)."""
+LEARNED = ("separation_radius", "alignment_radius", "cohesion_radius")
+COLUMNS = [
+    "key",
+    "scenario",
+    "defenders",
+    "planner",
+    "repeat",
+    "seed",
+    "outcome",
+    "success",
+    "ticks",
+    "time_to_target_s",
+    "time_after_learning_s",
+    "decisions_per_s",
+    "planner_cycle_ms_p50",
+    "model_cycle_ms_p50",
+    "model_cycles",
+    "naive_fallbacks",
+    "command_latency_ticks_p50",
+    "tick_rate_hz",
+    "tick_jitter_ms_p99",
+    "tick_overruns",
+    *(f"nse_final_{name}" for name in LEARNED),
+    "learning_curve",
+    "coverage_observed_mean",
+    "coverage_1s_mean",
+    "coverage_5s_mean",
+    "coverage_13s_mean",
+    "domain_id",
+    "host",
+    "wall_s",
+    "version",
+    "finished_at",
+]
+assert set(LEARNED) <= set(PARAMETER_NAMES)
+
+
+class SweepError(ValueError):
+    """A results folder that cannot be resumed (one line, for the user)."""
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode of the campaign."""
+
+    scenario: str
+    defenders: int
+    planner: str
+    repeat: int
+    seed: int
+    rate_hz: float = 60.0
+    time_limit_s: float = 300.0
+
+    @property
+    def key(self) -> str:
+        return f"{Path(self.scenario).stem}/{self.defenders}/{self.planner}/{self.seed}"
+
+
+def plan_episodes(
+    scenarios: Iterable[str], defenders: Iterable[int], planners: Iterable[str], repeats: int, seed: int, **common: Any
+) -> list[EpisodeSpec]:
+    """The campaign in run order: repeat-major, so a campaign cut short still covers every configuration."""
+    return [
+        EpisodeSpec(scenario, n, planner, r, seed + r, **common)
+        for r in range(repeats)
+        for scenario in scenarios
+        for n in defenders
+        for planner in planners
+    ]
+
+
+@contextlib.contextmanager
+def claimed_domain_id(lock_dir: Path | None = None) -> Iterator[int]:
+    """Hold the first free ROS domain of :data:`DOMAIN_IDS` on this machine until the block ends."""
+    folder = lock_dir or Path(tempfile.gettempdir()) / "swarm-infiltration-domains"
+    folder.mkdir(parents=True, exist_ok=True)
+    for domain in DOMAIN_IDS:
+        handle = (folder / f"{domain}.lock").open("a")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.close()
+            continue
+        try:
+            yield domain
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+            handle.close()
+        return
+    raise RuntimeError(f"every ROS domain {DOMAIN_IDS.start}-{DOMAIN_IDS.stop - 1} is in use on this machine")
+
+
+def _number(value: Any) -> Any:
+    return "" if value is None else value
+
+
+def episode_row(spec: EpisodeSpec, summary: dict[str, Any], metrics: dict[str, Any]) -> dict[str, Any]:
+    """The results row of one finished episode (every column of :data:`COLUMNS` but the bookkeeping)."""
+    model = summary.get("model") or {}
+    errors = metrics.get("dss_errors", {})
+    coverage = metrics.get("has_coverage", {})
+    observe_s = OBSERVE_TICKS / TICKS_PER_SECOND if spec.planner != "naive" else 0.0
+    curve = {name: [[t - observe_s, nse] for t, nse in errors[name]["curve"]] for name in LEARNED if name in errors}
+    return {
+        "key": spec.key,
+        "scenario": spec.scenario,
+        "defenders": spec.defenders,
+        "planner": spec.planner,
+        "repeat": spec.repeat,
+        "seed": spec.seed,
+        "outcome": summary["outcome"],
+        "success": int(summary["outcome"] == "reached"),
+        "ticks": summary["ticks"],
+        "time_to_target_s": _number(summary["time_to_target_s"]),
+        "time_after_learning_s": _number(summary["time_after_learning_s"]),
+        "decisions_per_s": _number(summary["decisions_per_s"]),
+        "planner_cycle_ms_p50": _number(summary["planner_cycle_ms_p50"]),
+        "model_cycle_ms_p50": model.get("cycle_ms_p50", ""),
+        "model_cycles": model.get("cycles", ""),
+        "naive_fallbacks": _number(summary["naive_fallbacks"]),
+        "command_latency_ticks_p50": _number(summary["command_latency_ticks_p50"]),
+        "tick_rate_hz": _number(summary["tick_rate_hz"]),
+        "tick_jitter_ms_p99": _number(summary["tick_jitter_ms_p99"]),
+        "tick_overruns": _number(summary["tick_overruns"]),
+        **{f"nse_final_{name}": errors[name]["nse_final"] if name in errors else "" for name in LEARNED},
+        "learning_curve": json.dumps(curve) if curve else "",
+        "coverage_observed_mean": _number(coverage.get("observed_mean")),
+        **{f"coverage_{s}s_mean": _number(coverage.get(f"predicted_{s}s_mean")) for s in (1, 5, 13)},
+        "version": summary["version"],
+    }
+
+
+def run_episode(spec: EpisodeSpec, record_dir: str | None = None) -> dict[str, Any]:
+    """Run one episode through the launcher on a claimed domain and return its row, or ``{"key", "error"}``.
+
+    This is the unit of work of both the local pool and a Ray cluster; it needs only this package installed
+    on the machine that runs it. Monte Carlo episodes are always recorded (their model metrics come from the
+    recording); the recording is kept in ``record_dir`` when one is given.
+    """
+    started = time.monotonic()
+    wall_limit = START_TIMEOUT_S + spec.time_limit_s * TICKS_PER_SECOND / spec.rate_hz * 1.5 + 120.0
+    with claimed_domain_id() as domain, tempfile.TemporaryDirectory(prefix="swarm-sweep-") as tmp:
+        folder = Path(record_dir) if record_dir else Path(tmp)
+        record = folder / f"{spec.key.replace('/', '_')}.mcap"
+        cmd = [
+            *(sys.executable, "-m", "swarm_infiltration.cli", "run"),
+            *("--scenario", spec.scenario, "--defenders", str(spec.defenders), "--planner", spec.planner),
+            *("--seed", str(spec.seed), "--rate-hz", str(spec.rate_hz), "--time-limit-s", str(spec.time_limit_s)),
+            *("--domain-id", str(domain), "--log-dir", str(Path(tmp) / "logs"), "--json"),
+        ]
+        if spec.planner != "naive" or record_dir:
+            cmd += ["--record", str(record)]
+        env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
+        try:
+            proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=wall_limit)
+        except subprocess.TimeoutExpired:
+            return {"key": spec.key, "error": f"no result after {wall_limit:.0f} s"}
+        if proc.returncode != 0:
+            lines = proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"]
+            return {"key": spec.key, "error": lines[-1]}
+        summary = json.loads(proc.stdout)
+        metrics = report(read_recording(str(record))) if spec.planner != "naive" else {}
+    row = episode_row(spec, summary, metrics)
+    row.update(
+        domain_id=domain,
+        host=socket.gethostname(),
+        wall_s=round(time.monotonic() - started, 1),
+        finished_at=datetime.now(UTC).isoformat(timespec="seconds"),
+    )
+    return row
+
+
+class ResultsFile:
+    """``OUT/results.csv``: one row per finished episode, appended and flushed as each episode finishes."""
+
+    def __init__(self, folder: Path) -> None:
+        self.path = folder / RESULTS_FILE
+        self.rows: list[dict[str, str]] = []
+        if self.path.exists():
+            with self.path.open(newline="") as stream:
+                reader = csv.DictReader(stream)
+                if reader.fieldnames is not None and reader.fieldnames != COLUMNS:
+                    raise SweepError(
+                        f"{str(self.path)!r} has other columns than this version writes; use another --out"
+                    )
+                self.rows = list(reader)
+
+    @property
+    def finished(self) -> set[str]:
+        return {row["key"] for row in self.rows}
+
+    def append(self, row: dict[str, Any]) -> None:
+        new = not self.path.exists() or self.path.stat().st_size == 0
+        with self.path.open("a", newline="") as stream:
+            writer = csv.DictWriter(stream, fieldnames=COLUMNS)
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+        self.rows.append({k: str(v) for k, v in row.items()})
+
+
+def _local(pending: list[EpisodeSpec], record_dir: str | None, concurrency: int) -> Iterator[dict[str, Any]]:
+    with ProcessPoolExecutor(max_workers=concurrency, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(run_episode, spec, record_dir) for spec in pending}
+        try:
+            while futures:
+                done, futures = wait(futures, return_when=FIRST_COMPLETED)
+                for future in done:
+                    yield future.result()
+        finally:
+            for future in futures:
+                future.cancel()
+
+
+def _ray(pending: list[EpisodeSpec], record_dir: str | None, address: str, cpus: float) -> Iterator[dict[str, Any]]:
+    import ray
+
+    ray.init(address=address, log_to_driver=False)
+    try:
+        task = ray.remote(num_cpus=cpus, max_retries=0)(run_episode)
+        refs = [task.remote(spec, record_dir) for spec in pending]
+        while refs:
+            done, refs = ray.wait(refs, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        ray.shutdown()
+
+
+def sweep(
+    specs: list[EpisodeSpec],
+    out: Path,
+    *,
+    concurrency: int = 1,
+    ray_address: str | None = None,
+    cpus_per_episode: float = 1.0,
+    keep_recordings: bool = False,
+) -> tuple[int, int, list[str]]:
+    """Run the episodes of ``specs`` not yet in ``out``; return (run, skipped, failure lines)."""
+    out.mkdir(parents=True, exist_ok=True)
+    results = ResultsFile(out)
+    finished = results.finished
+    pending = [spec for spec in specs if spec.key not in finished]
+    record_dir = None
+    if keep_recordings:
+        record_dir = str((out / "recordings").resolve())
+        Path(record_dir).mkdir(exist_ok=True)
+    (out / "sweep.json").write_text(
+        json.dumps({"episodes": [asdict(s) for s in specs], "version": __version__}, indent=1) + "\n"
+    )
+    rows = (
+        _ray(pending, record_dir, ray_address, cpus_per_episode)
+        if ray_address
+        else _local(pending, record_dir, concurrency)
+    )
+    failures = []
+    with tqdm(total=len(pending), unit="episode", desc="sweep", file=sys.stderr, dynamic_ncols=True) as bar:
+        for row in rows:
+            if "error" in row:
+                failures.append(f"{row['key']}: {row['error']}")
+            else:
+                results.append(row)
+            bar.set_postfix_str(f"{row['key']}: {row.get('outcome', 'failed')}")
+            bar.update()
+    return len(pending), len(specs) - len(pending), failures
