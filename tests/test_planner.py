@@ -9,7 +9,7 @@ import pytest
 
 from attacker_planner.kinematics import rollout_paths, sample_actions
 from attacker_planner.montecarlo import MonteCarloPlanner, defender_collisions, ellipse_collisions
-from attacker_planner.naive import naive_accel
+from attacker_planner.naive import flee_accel, naive_accel
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import World, reset, simulate_swarm, step
 
@@ -91,6 +91,13 @@ def test_naive_is_repelled_by_near_defenders_only():
     np.testing.assert_allclose(free, [-0.5, 0.0])
     near = naive_accel(pos, TARGET, np.array([pos + [-10.0, 0.0]]))
     np.testing.assert_allclose(near, [-0.5 + 2.0 / 10.0, 0.0])
+
+
+def test_naive_flee_replaces_attraction_by_flight_from_the_nearest_defender():
+    pos = TARGET + [100.0, 0.0]
+    np.testing.assert_allclose(flee_accel(pos, TARGET, np.array([[0.0, 0.0]])), [-0.1, 0.0])
+    defenders = np.array([pos + [0.0, 25.0], pos + [-10.0, 0.0], pos + [40.0, 0.0]])
+    np.testing.assert_allclose(flee_accel(pos, TARGET, defenders), [0.5, 0.0])  # away from the one 10 px west
 
 
 def test_swarm_forecast_is_extended_and_re_anchored_a_chunk_at_a_time():

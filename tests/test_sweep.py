@@ -7,9 +7,11 @@ import csv
 import json
 import math
 import os
+import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -188,10 +190,41 @@ def test_two_episode_sweep_resumes_and_plots(tmp_path):
     assert again.returncode == 0 and "0 episodes run, 2 already finished" in again.stdout
     assert (out / RESULTS_FILE).read_bytes() == before
     assert len(json.loads((out / "sweep.json").read_text())["episodes"]) == 2
+    # a third repeat, interrupted while its nodes run: exit 130, its nodes stop, the results stay as they were
+    sweep = subprocess.Popen([CLI, *SWEEP[:-1], "3", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert wait_until(lambda: episode_nodes(seed=2), timeout=120)
+    sweep.send_signal(signal.SIGTERM)
+    _, err = sweep.communicate(timeout=60)
+    assert sweep.returncode == 130 and b"interrupted after 0 of 1 episodes" in err, err
+    assert wait_until(lambda: not episode_nodes(seed=2), timeout=30)
+    assert (out / RESULTS_FILE).read_bytes() == before
     drawn = cli(["plot", str(out)])
     assert drawn.returncode == 0, drawn.stderr
     assert all((out / name).read_bytes().startswith(PNG_MAGIC) for name in FIGURES.values())
     assert "| easy | 20 | naive | 2 |" in (out / "results.md").read_text()
+
+
+def episode_nodes(seed: int) -> list[int]:
+    """The pids of this test's node processes (easy, 20 defenders) of one seed."""
+    marks = (b"swarm_sim.simulator_node", b'scenario:="easy"', b"defenders:=20", f"seed:={seed}\0".encode())
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            cmdline = (entry / "cmdline").read_bytes() if entry.name.isdigit() else b""
+        except OSError:
+            continue
+        if all(mark in cmdline for mark in marks):
+            found.append(int(entry.name))
+    return found
+
+
+def wait_until(condition, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.1)
+    return condition()
 
 
 def free_port() -> int:

@@ -16,7 +16,7 @@ import numpy as np
 from scipy import stats
 from statsmodels.stats.proportion import proportion_confint
 
-from swarm_infiltration.launcher import PLANNERS
+from swarm_infiltration.launcher import MONTE_CARLO, PLANNERS
 from swarm_infiltration.sweep import COLUMNS, LEARNED, RESULTS_FILE
 
 LEVEL = 0.99
@@ -46,7 +46,6 @@ NUMERIC = {
     "coverage_13s_mean",
     "wall_s",
 }
-MONTE_CARLO = ("has", "dss1", "dss3")
 PAPER_TIME_S = {planner: "≈ 60" for planner in MONTE_CARLO}
 """Paper 4.2.2 (figure 5's text): HAS, DSS-1 and DSS-3 reach the target in about 60 s in every scenario."""
 PAPER_HARD_60 = {"success": "≤ 75 %", "time": "≈ 55"}
@@ -190,7 +189,7 @@ def model_table(configs: dict[tuple[str, int, str], Config]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for (scenario, defenders, planner), cfg in configs.items():
-        if planner == "naive":
+        if planner not in MONTE_CARLO:
             continue
         cover = [
             _fmt(mean_interval(cfg.values(c))[0], 2)

@@ -9,13 +9,14 @@
     swarm-infiltration plot DIR
 
 Exit status: 0 when the command ran (whatever the episode's outcome), 2 for usage errors, 1 when a node
-failed.
+failed (for ``sweep``: when an episode failed), 130 when a sweep was interrupted (rerun it to resume).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -175,6 +176,8 @@ def sweep_command(args: argparse.Namespace) -> int:
         rate_hz=args.rate_hz,
         time_limit_s=args.time_limit_s,
     )
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         ran, skipped, failures = sweeping.sweep(
             specs,
@@ -187,6 +190,9 @@ def sweep_command(args: argparse.Namespace) -> int:
     except sweeping.SweepError as exc:
         print(f"swarm-infiltration sweep: error: {exc}", file=sys.stderr)
         return 2
+    except sweeping.SweepInterruptedError as exc:
+        print(f"swarm-infiltration sweep: {exc}; the same command resumes it", file=sys.stderr)
+        return 130
     for line in failures:
         print(f"swarm-infiltration sweep: episode failed: {line}", file=sys.stderr)
     print(

@@ -30,7 +30,9 @@ from swarm_sim.scenario import load_scenario
 
 EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
 DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
-PLANNERS = ("naive", "has", "dss1", "dss3")
+MONTE_CARLO = ("has", "dss1", "dss3")
+"""Planners that learn a model (and observe first); the others are naive baselines."""
+PLANNERS = ("naive", "naive_flee", *MONTE_CARLO)
 MODULES = {
     "simulator": "swarm_sim.simulator_node",
     "model": "swarm_models.model_node",
@@ -63,7 +65,7 @@ class EpisodeConfig:
 
     def node_commands(self) -> dict[str, list[str]]:
         """The command line of each node of this episode."""
-        mc = self.planner != "naive"
+        mc = self.planner in MONTE_CARLO
         sim = {
             "scenario": self.scenario,
             "defenders": self.defenders,
@@ -243,7 +245,7 @@ class Episode:
         def number(values: dict[str, str], key: str) -> float | None:
             return float(values[key]) if key in values else None
 
-        observe = OBSERVE_TICKS if cfg.planner != "naive" else 0
+        observe = OBSERVE_TICKS if cfg.planner in MONTE_CARLO else 0
         return {
             "outcome": final.outcome,
             "time_to_target_s": final.elapsed_s if final.outcome == "reached" else None,

@@ -20,7 +20,6 @@ import numpy as np
 
 from swarm_infiltration.campaign import (
     LEVEL,
-    MONTE_CARLO,
     Config,
     group,
     learning_curves,
@@ -30,11 +29,17 @@ from swarm_infiltration.campaign import (
     model_table,
     success_interval,
 )
-from swarm_infiltration.launcher import PLANNERS
+from swarm_infiltration.launcher import MONTE_CARLO, PLANNERS
 from swarm_infiltration.sweep import LEARNED, RESULTS_FILE
 
-LABELS = {"naive": "naive", "has": "HAS", "dss1": "DSS-1", "dss3": "DSS-3"}
-COLORS = {"naive": "tab:gray", "has": "tab:blue", "dss1": "tab:orange", "dss3": "tab:green"}
+LABELS = {"naive": "naive", "naive_flee": "naive (original rule)", "has": "HAS", "dss1": "DSS-1", "dss3": "DSS-3"}
+COLORS = {
+    "naive": "tab:gray",
+    "naive_flee": "tab:brown",
+    "has": "tab:blue",
+    "dss1": "tab:orange",
+    "dss3": "tab:green",
+}
 SYMBOLS = {"separation_radius": "r_s", "alignment_radius": "r_a", "cohesion_radius": "r_c"}
 FIGURES = {
     "fig5": "fig5_time_to_target.png",
@@ -63,7 +68,7 @@ def _per_scenario(configs, title: str, ylabel: str, point, out: Path) -> None:
             for defenders, cfg in cells:
                 y, low, high, n = point(cfg)
                 if n and math.isfinite(y):
-                    xs.append(defenders * (1 + 0.015 * (k - 1.5)))  # planners side by side
+                    xs.append(defenders * (1 + 0.015 * (k - (len(PLANNERS) - 1) / 2)))  # planners side by side
                     ys.append(y)
                     lows.append(y - low if math.isfinite(low) else 0.0)
                     highs.append(high - y if math.isfinite(high) else 0.0)

@@ -18,6 +18,7 @@ import csv
 import fcntl
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -33,7 +34,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from swarm_infiltration.launcher import OBSERVE_TICKS, START_TIMEOUT_S
+from swarm_infiltration.launcher import MONTE_CARLO, OBSERVE_TICKS, START_TIMEOUT_S
 from swarm_infiltration.recording import read_recording, report
 from swarm_msgs_py import __version__
 from swarm_sim.params import PARAMETER_NAMES
@@ -81,6 +82,10 @@ assert set(LEARNED) <= set(PARAMETER_NAMES)
 
 class SweepError(ValueError):
     """A results folder that cannot be resumed (one line, for the user)."""
+
+
+class SweepInterruptedError(Exception):
+    """The sweep was told to stop; its unfinished episodes run again when it is resumed."""
 
 
 @dataclass(frozen=True)
@@ -143,7 +148,7 @@ def episode_row(spec: EpisodeSpec, summary: dict[str, Any], metrics: dict[str, A
     model = summary.get("model") or {}
     errors = metrics.get("dss_errors", {})
     coverage = metrics.get("has_coverage", {})
-    observe_s = OBSERVE_TICKS / TICKS_PER_SECOND if spec.planner != "naive" else 0.0
+    observe_s = OBSERVE_TICKS / TICKS_PER_SECOND if spec.planner in MONTE_CARLO else 0.0
     curve = {name: [[t - observe_s, nse] for t, nse in errors[name]["curve"]] for name in LEARNED if name in errors}
     return {
         "key": spec.key,
@@ -174,6 +179,42 @@ def episode_row(spec: EpisodeSpec, summary: dict[str, Any], metrics: dict[str, A
     }
 
 
+_STOP: Any = None
+"""In a local pool worker: the pool's stop event (see :func:`_init_worker`)."""
+
+
+def _init_worker(stop: Any) -> None:
+    """Pool worker set-up: the main process stops the episodes through ``stop``, not with signals."""
+    global _STOP
+    _STOP = stop
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _launch(cmd: list[str], env: dict[str, str], stdout: Any, stderr: Any, wall_limit: float) -> int | None:
+    """Run the launcher; its exit status, or None past ``wall_limit``. When the pool is stopped, or this
+    task is cancelled (KeyboardInterrupt), the launcher gets SIGINT, which stops its nodes cleanly."""
+    if _STOP is not None and _STOP.is_set():
+        raise SweepInterruptedError
+    proc = subprocess.Popen(cmd, env=env, stdout=stdout, stderr=stderr, stdin=subprocess.DEVNULL)
+    deadline = time.monotonic() + wall_limit
+    try:
+        while True:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                return proc.wait(timeout=0.5)
+            if _STOP is not None and _STOP.is_set():
+                raise SweepInterruptedError
+            if time.monotonic() > deadline:
+                return None
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=15.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
 def run_episode(spec: EpisodeSpec, record_dir: str | None = None) -> dict[str, Any]:
     """Run one episode through the launcher on a claimed domain and return its row, or ``{"key", "error"}``.
 
@@ -192,18 +233,19 @@ def run_episode(spec: EpisodeSpec, record_dir: str | None = None) -> dict[str, A
             *("--seed", str(spec.seed), "--rate-hz", str(spec.rate_hz), "--time-limit-s", str(spec.time_limit_s)),
             *("--domain-id", str(domain), "--log-dir", str(Path(tmp) / "logs"), "--json"),
         ]
-        if spec.planner != "naive" or record_dir:
+        if spec.planner in MONTE_CARLO or record_dir:
             cmd += ["--record", str(record)]
         env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
-        try:
-            proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=wall_limit)
-        except subprocess.TimeoutExpired:
+        out, err = Path(tmp) / "stdout", Path(tmp) / "stderr"
+        with out.open("w") as stdout, err.open("w") as stderr:
+            code = _launch(cmd, env, stdout, stderr, wall_limit)
+        if code is None:
             return {"key": spec.key, "error": f"no result after {wall_limit:.0f} s"}
-        if proc.returncode != 0:
-            lines = proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"]
+        if code != 0:
+            lines = err.read_text().strip().splitlines() or [f"exit status {code}"]
             return {"key": spec.key, "error": lines[-1]}
-        summary = json.loads(proc.stdout)
-        metrics = report(read_recording(str(record))) if spec.planner != "naive" else {}
+        summary = json.loads(out.read_text())
+        metrics = report(read_recording(str(record))) if spec.planner in MONTE_CARLO else {}
     row = episode_row(spec, summary, metrics)
     row.update(
         domain_id=domain,
@@ -244,16 +286,18 @@ class ResultsFile:
 
 
 def _local(pending: list[EpisodeSpec], record_dir: str | None, concurrency: int) -> Iterator[dict[str, Any]]:
-    with ProcessPoolExecutor(max_workers=concurrency, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(run_episode, spec, record_dir) for spec in pending}
-        try:
-            while futures:
-                done, futures = wait(futures, return_when=FIRST_COMPLETED)
-                for future in done:
-                    yield future.result()
-        finally:
-            for future in futures:
-                future.cancel()
+    context = get_context("spawn")
+    stop = context.Event()
+    pool = ProcessPoolExecutor(concurrency, mp_context=context, initializer=_init_worker, initargs=(stop,))
+    futures = {pool.submit(run_episode, spec, record_dir) for spec in pending}
+    try:
+        while futures:
+            done, futures = wait(futures, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield future.result()
+    finally:
+        stop.set()  # episodes still running stop their nodes; queued ones never start
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _ray(pending: list[EpisodeSpec], record_dir: str | None, address: str, cpus: float) -> Iterator[dict[str, Any]]:
@@ -263,9 +307,13 @@ def _ray(pending: list[EpisodeSpec], record_dir: str | None, address: str, cpus:
     try:
         task = ray.remote(num_cpus=cpus, max_retries=0)(run_episode)
         refs = [task.remote(spec, record_dir) for spec in pending]
-        while refs:
-            done, refs = ray.wait(refs, num_returns=1)
-            yield ray.get(done[0])
+        try:
+            while refs:
+                done, refs = ray.wait(refs, num_returns=1)
+                yield ray.get(done[0])
+        finally:
+            for ref in refs:  # a running task gets KeyboardInterrupt, which stops its episode's nodes
+                ray.cancel(ref)
     finally:
         ray.shutdown()
 
@@ -279,7 +327,10 @@ def sweep(
     cpus_per_episode: float = 1.0,
     keep_recordings: bool = False,
 ) -> tuple[int, int, list[str]]:
-    """Run the episodes of ``specs`` not yet in ``out``; return (run, skipped, failure lines)."""
+    """Run the episodes of ``specs`` not yet in ``out``; return (run, skipped, failure lines).
+
+    Raises :class:`SweepInterruptedError` on SIGINT (or KeyboardInterrupt), after stopping the running
+    episodes; the finished ones are in the results file already."""
     out.mkdir(parents=True, exist_ok=True)
     results = ResultsFile(out)
     finished = results.finished
@@ -296,13 +347,19 @@ def sweep(
         if ray_address
         else _local(pending, record_dir, concurrency)
     )
-    failures = []
+    failures: list[str] = []
+    ran = 0
     with tqdm(total=len(pending), unit="episode", desc="sweep", file=sys.stderr, dynamic_ncols=True) as bar:
-        for row in rows:
-            if "error" in row:
-                failures.append(f"{row['key']}: {row['error']}")
-            else:
-                results.append(row)
-            bar.set_postfix_str(f"{row['key']}: {row.get('outcome', 'failed')}")
-            bar.update()
-    return len(pending), len(specs) - len(pending), failures
+        try:
+            for row in rows:
+                ran += 1
+                if "error" in row:
+                    failures.append(f"{row['key']}: {row['error']}")
+                else:
+                    results.append(row)
+                bar.set_postfix_str(f"{row['key']}: {row.get('outcome', 'failed')}")
+                bar.update()
+        except (KeyboardInterrupt, SweepInterruptedError):
+            rows.close()  # stops the episodes still running
+            raise SweepInterruptedError(f"interrupted after {ran} of {len(pending)} episodes") from None
+    return ran, len(specs) - len(pending), failures

@@ -1,10 +1,12 @@
 """``ros2 run attacker_planner planner`` (``swarm-planner``): decides the attacker's acceleration.
 
-``planner:=naive`` (paper 4.2.2) acts from tick 0. ``planner:=has`` and ``planner:=dss`` hold the attacker
-still while the episode is observing, then replan at once from the newest state after every cycle (paper
-3.3), with the newest HAS ellipse forecast or DSS estimate. A model output that is missing or more than
-``stale_ticks`` older than the state makes the cycle fall back to naive (counted on /diagnostics). Every
-command is stamped with the stamp of the state it was computed from.
+``planner:=naive`` (paper 4.2.2) acts from tick 0; so does ``planner:=naive_flee``, the naive rule of the
+authors' released code (flee from the nearest defender within r_s instead of adding a repulsion).
+``planner:=has`` and ``planner:=dss`` hold the attacker still while the episode is observing, then replan at
+once from the newest state after every cycle (paper 3.3), with the newest HAS ellipse forecast or DSS
+estimate. A model output that is missing or more than ``stale_ticks`` older than the state makes the cycle
+fall back to naive (counted on /diagnostics). Every command is stamped with the stamp of the state it was
+computed from.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from attacker_planner.montecarlo import MonteCarloPlanner
-from attacker_planner.naive import naive_accel
+from attacker_planner.naive import flee_accel, naive_accel
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_msgs_py.convert import (
     MalformedMessageError,
@@ -44,8 +46,9 @@ EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
 EllipseForecast = message_type("swarm_msgs/msg/EllipseForecast")
 DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
 
+NAIVE = ("naive", "naive_flee")
 PARAMETERS = (
-    ParameterSpec("planner", "naive", ParameterDescriptor("decision method", choices=("naive", "has", "dss"))),
+    ParameterSpec("planner", "naive", ParameterDescriptor("decision method", choices=(*NAIVE, "has", "dss"))),
     ParameterSpec("seed", 0, ParameterDescriptor("seed of the sampled actions", from_value=0)),
     ParameterSpec("rollouts", 300, ParameterDescriptor("|V|, sampled actions per plan", from_value=1)),
     ParameterSpec("horizon", 800, ParameterDescriptor("h, ticks per rollout", from_value=1)),
@@ -135,7 +138,7 @@ class PlannerNode(Node):
             return
         self.planned_tick = world.tick
         t0 = time.perf_counter()
-        if self.kind != "naive" and self.phase == EpisodeStatus.PHASE_OBSERVING:
+        if self.kind not in NAIVE and self.phase == EpisodeStatus.PHASE_OBSERVING:
             accel = np.zeros(2)
         else:
             accel = self.plan(world)
@@ -147,6 +150,8 @@ class PlannerNode(Node):
 
     def plan(self, world: Any) -> np.ndarray:
         model = self.model
+        if self.kind == "naive_flee":
+            return flee_accel(world.attacker_pos, world.target, world.defender_pos)
         if self.kind == "naive" or model is None or world.tick - model["tick"] > self.p["stale_ticks"]:
             if self.kind != "naive":
                 self.counts["naive_fallbacks"] += 1
