@@ -22,30 +22,8 @@ from swarm_infiltration.sweep import COLUMNS, LEARNED, RESULTS_FILE
 LEVEL = 0.99
 """Confidence level of every interval, and 1 - ρ of every test (paper 4.2: ρ = 0.01)."""
 RHO = 1.0 - LEVEL
-NUMERIC = {
-    "defenders",
-    "repeat",
-    "seed",
-    "success",
-    "ticks",
-    "time_to_target_s",
-    "time_after_learning_s",
-    "decisions_per_s",
-    "planner_cycle_ms_p50",
-    "model_cycle_ms_p50",
-    "model_cycles",
-    "naive_fallbacks",
-    "command_latency_ticks_p50",
-    "tick_rate_hz",
-    "tick_jitter_ms_p99",
-    "tick_overruns",
-    *(f"nse_final_{name}" for name in LEARNED),
-    "coverage_observed_mean",
-    "coverage_1s_mean",
-    "coverage_5s_mean",
-    "coverage_13s_mean",
-    "wall_s",
-}
+TEXT = {"key", "scenario", "planner", "outcome", "learning_curve", "host", "version", "finished_at"}
+NUMERIC = set(COLUMNS) - TEXT
 PAPER_TIME_S = {planner: "≈ 60" for planner in MONTE_CARLO}
 """Paper 4.2.2 (figure 5's text): HAS, DSS-1 and DSS-3 reach the target in about 60 s in every scenario."""
 PAPER_HARD_60 = {"success": "≤ 75 %", "time": "≈ 55"}

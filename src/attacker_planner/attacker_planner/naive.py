@@ -7,6 +7,13 @@ import math
 import numpy as np
 
 
+def _towards(attacker_pos, target, magnitude: float) -> np.ndarray:
+    """An acceleration of ``magnitude`` towards the target (zero on it)."""
+    to_target = np.asarray(target, float) - attacker_pos
+    dist = math.hypot(*to_target)
+    return to_target * (magnitude / dist) if dist > 0 else np.zeros(2)
+
+
 def naive_accel(
     attacker_pos,
     target,
@@ -17,9 +24,7 @@ def naive_accel(
 ) -> np.ndarray:
     """Naive potential field (paper 4.2.2): attraction of magnitude ``attraction`` towards the target plus,
     for each defender within ``repulsion_radius``, λ_s·unit(x - d)/|x - d| away from it."""
-    to_target = np.asarray(target, float) - attacker_pos
-    dist = math.hypot(*to_target)
-    accel = to_target * (attraction / dist) if dist > 0 else np.zeros(2)
+    accel = _towards(attacker_pos, target, attraction)
     if len(defender_pos):
         away = attacker_pos - defender_pos
         d = np.linalg.norm(away, axis=1)
@@ -39,9 +44,7 @@ def flee_accel(
     """The naive rule of the authors' released code (reference-facts 5.4), which produced the paper's naive
     results: ``attraction`` towards the target, replaced by ``flee`` straight away from the nearest defender
     within ``flee_radius`` (the original takes the last one in spawn order)."""
-    to_target = np.asarray(target, float) - attacker_pos
-    dist = math.hypot(*to_target)
-    accel = to_target * (attraction / dist) if dist > 0 else np.zeros(2)
+    accel = _towards(attacker_pos, target, attraction)
     if len(defender_pos):
         away = attacker_pos - defender_pos
         d = np.linalg.norm(away, axis=1)
