@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm_models.dss import RANGES, DSSModel, ParameterLearner, WaypointLearner
+from swarm_models.dss import RANGES, DSSModel, ParameterLearner
+from swarm_models.waypoint_quality import learn_and_patrol, waypoint_quality
 from swarm_models.waypoints import current_waypoint, simplify, waypoint_hit_rate
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, step
@@ -26,30 +27,15 @@ def test_current_waypoint_follows_the_heading():
     assert current_waypoint(wps, np.array([95.0, 3.0]), np.array([0.0, 1.0])) == 2
 
 
-def _patrol(scenario_name: str, defenders: int = 41, laps: int = 10):
-    scenario = load_scenario(scenario_name)
-    world = reset(scenario, defenders, np.random.default_rng(0), 0.0)
-    learner = WaypointLearner()
-    while learner.waypoints_ is None:
-        world = step(world, np.zeros(2), scenario, 10**9)
-        learner.observe(world.defender_pos, world.tick)
-    trajectory, starts, previous = [], [0], world.waypoint_index
-    while len(starts) <= laps:
-        world = step(world, np.zeros(2), scenario, 10**9)
-        trajectory.append(world.defender_pos)
-        if world.waypoint_index == 0 and previous == len(scenario.waypoints) - 1:
-            starts.append(len(trajectory))
-        previous = world.waypoint_index
-    return learner.waypoints_, np.array(trajectory), starts[:-1]
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize(("scenario_name", "at_least"), [("easy", 0.90), ("medium", 0.93), ("hard", 0.55)])
+@pytest.mark.parametrize(("scenario_name", "at_least"), [("easy", 0.96), ("medium", 0.97), ("hard", 0.55)])
 def test_waypoint_quality_over_ten_laps(scenario_name, at_least):
-    # Paper 4.2.1: about 98 % easy, 89 % medium, 47 % hard. Measured here: 91.5 %, 94.8 %, 58.9 %.
-    estimated, trajectory, starts = _patrol(scenario_name)
-    assert len(estimated) >= 3
+    # Paper 4.2.1: about 98 % easy, 89 % medium, 47 % hard. Measured here (seed 0): 97.7 %, 99.1 %, 61.3 %;
+    # over seeds 0-5: 97.0 %, 98.8 %, 57.2 % on average.
+    estimated, trajectory, starts = learn_and_patrol(scenario_name)
+    assert len(estimated) >= 3 and len(starts) == 10
     assert waypoint_hit_rate(estimated, trajectory, starts, radius=5.0) >= at_least
+    assert waypoint_quality(scenario_name) == waypoint_hit_rate(estimated, trajectory, starts, radius=5.0)
 
 
 def test_learner_never_sees_truth_and_starts_random():
