@@ -17,9 +17,10 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from swarm_infiltration.recording import read_recording
-from swarm_msgs_py.convert import unpack_ellipse_forecast
+from swarm_infiltration.recording import read_recording, report
+from swarm_msgs_py.convert import stamp_ns, unpack_ellipse_forecast
 from swarm_msgs_py.runtime import QOS_RELIABLE_LATEST, Node, message_type
+from swarm_sim.scenario import stamp_tick
 
 from conftest import spin_until
 
@@ -283,6 +284,14 @@ def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path):
     assert len(estimates[-1].waypoint_x) >= 3 and 0 <= estimates[-1].current_waypoint < len(estimates[-1].waypoint_x)
     # the planner moved the attacker with the model, not with the naive fallback
     assert summary["naive_fallbacks"] is not None and summary["naive_fallbacks"] < 30
+    # holding still while the model observes is not deciding: the rate is that of the acting phase, as the
+    # recording measures it
+    rec = read_recording(str(record))
+    commands = [(stamp_tick(stamp_ns(c.header)), c.accel.linear) for _, c in rec.decoded("/attacker/cmd_accel")]
+    assert all(a.x == a.y == 0.0 for tick, a in commands if tick < 1000)
+    assert any(a.x != 0.0 or a.y != 0.0 for tick, a in commands if tick >= 1000)
+    measured = report(rec)["decisions_per_s"]
+    assert summary["decisions_per_s"] > 10 and summary["decisions_per_s"] == pytest.approx(measured, rel=0.2)
 
 
 def test_offered_qos_profiles_are_plain_rosbag2_yaml():

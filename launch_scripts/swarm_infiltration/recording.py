@@ -34,6 +34,7 @@ from swarm_msgs_py.topics import BY_NAME
 from swarm_sim.params import BoidsParams
 from swarm_sim.scenario import TICKS_PER_SECOND, scenario_from_dict, stamp_tick
 
+EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 LEAD_TICKS = (60, 300, 780)
 """HAS coverage lead times: 1 s, 5 s and 13 s (paper figure 8b)."""
@@ -240,7 +241,11 @@ def report(rec: Recording) -> dict[str, Any]:
             state_idx += 1
         if worlds and worlds[state_idx][0] <= log:
             latencies.append(worlds[state_idx][1].tick - stamp_tick(stamp_ns(cmd.header)))
-    span_s = (commands[-1][0] - commands[0][0]) / 1e9 if len(commands) > 1 else 0.0
+    # decisions/s over the acting phase: the commands that hold the attacker still while models observe are
+    # not decisions
+    acting_from = min((s.tick for s in statuses if s.phase == EpisodeStatus.PHASE_RUNNING), default=0)
+    acting = [log for log, cmd in commands if stamp_tick(stamp_ns(cmd.header)) >= acting_from]
+    span_s = (acting[-1] - acting[0]) / 1e9 if len(acting) > 1 else 0.0
     diagnostics: dict[str, dict[str, str]] = {}
     for _, d in rec.decoded("/diagnostics"):
         if d.status:
@@ -255,7 +260,7 @@ def report(rec: Recording) -> dict[str, Any]:
         "tick_interval_ms": _percentiles(intervals.tolist()),
         "tick_jitter_ms_p99": float(np.percentile(np.abs(intervals - period_ms), 99)) if len(intervals) else None,
         "simulator": diagnostics.get("simulator", {}),
-        "decisions_per_s": len(commands) / span_s if span_s > 0 else None,
+        "decisions_per_s": (len(acting) - 1) / span_s if span_s > 0 else None,
         "command_latency_ticks": _percentiles(latencies),
         "messages": {topic: len(items) for topic, items in rec.messages.items()},
     }

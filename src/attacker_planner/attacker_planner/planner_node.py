@@ -96,9 +96,10 @@ class PlannerNode(Node):
         self.model: Any = None
         self.phase = EpisodeStatus.PHASE_OBSERVING
         self.planned_tick = -1
-        self.counts = {"decisions": 0, "naive_fallbacks": 0, "states_dropped": 0, "model_dropped": 0}
+        self.counts = {"decisions": 0, "holds": 0, "naive_fallbacks": 0, "states_dropped": 0, "model_dropped": 0}
         self.cycle = RollingStats(300)
-        self.started = time.monotonic()
+        self.first_decision: float | None = None  # monotonic times of the first and the latest decision
+        self.last_decision = 0.0
         self.warm_up()
         self.create_timer(0.001, self.decide)
         self.create_timer(1.0, self.publish_diagnostics)
@@ -138,15 +139,19 @@ class PlannerNode(Node):
             return
         self.planned_tick = world.tick
         t0 = time.perf_counter()
-        if self.kind not in NAIVE and self.phase == EpisodeStatus.PHASE_OBSERVING:
-            accel = np.zeros(2)
-        else:
-            accel = self.plan(world)
+        holding = self.kind not in NAIVE and self.phase == EpisodeStatus.PHASE_OBSERVING
+        accel = np.zeros(2) if holding else self.plan(world)
         msg = AccelStamped(header=header(world.stamp_ns))
         msg.accel.linear.x, msg.accel.linear.y = float(accel[0]), float(accel[1])
         self.cmd.publish(msg)
+        if holding:  # holds are not decisions: rates and cycle times describe the acting phase only
+            self.counts["holds"] += 1
+            return
         self.counts["decisions"] += 1
         self.cycle.add((time.perf_counter() - t0) * 1e3)
+        self.last_decision = time.monotonic()
+        if self.first_decision is None:
+            self.first_decision = self.last_decision
 
     def plan(self, world: Any) -> np.ndarray:
         model = self.model
@@ -186,11 +191,11 @@ class PlannerNode(Node):
         return plan.action
 
     def publish_diagnostics(self) -> None:
-        elapsed = time.monotonic() - self.started
+        span = self.last_decision - self.first_decision if self.first_decision is not None else 0.0
         values = {
             "planner": self.kind,
             **self.counts,
-            "decisions_per_s": self.counts["decisions"] / elapsed,
+            "decisions_per_s": (self.counts["decisions"] - 1) / span if span > 0 else 0.0,
             **self.cycle.summary("cycle_ms"),
         }
         level = WARN if self.counts["naive_fallbacks"] or self.counts["states_dropped"] else OK
