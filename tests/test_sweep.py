@@ -127,7 +127,12 @@ def test_intervals_and_tests_match_known_values():
 def test_table_and_learning_curves_from_results(tmp_path):
     rows = load_results(synthetic_rows(tmp_path))
     configs = group(rows)
-    assert list(configs)[:2] == [("hard", 60, "naive"), ("hard", 60, "dss1")]
+    assert list(configs) == [
+        ("medium", 60, "naive"),
+        ("medium", 60, "dss1"),
+        ("hard", 60, "naive"),
+        ("hard", 60, "dss1"),
+    ]
     table = markdown_table(configs)
     line = next(x for x in table.splitlines() if x.startswith("| hard | 60 | dss1 |"))
     assert "| 6 | 50% [" in line and "≤ 75 %" in line and "≈ 55" in line

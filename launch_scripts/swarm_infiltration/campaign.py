@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,7 @@ LEVEL = 0.99
 RHO = 1.0 - LEVEL
 TEXT = {"key", "scenario", "planner", "outcome", "learning_curve", "host", "version", "finished_at"}
 NUMERIC = set(COLUMNS) - TEXT
+BUILT_IN = ("easy", "medium", "hard")
 PAPER_TIME_S = {planner: "≈ 60" for planner in MONTE_CARLO}
 """Paper 4.2.2 (figure 5's text): HAS, DSS-1 and DSS-3 reach the target in about 60 s in every scenario."""
 PAPER_HARD_60 = {"success": "≤ 75 %", "time": "≈ 55"}
@@ -87,14 +89,21 @@ class Config:
         return [r[column] for r in self.rows if r[column] is not None]
 
 
+def scenario_order(name: str) -> tuple[int, str]:
+    """Built-in scenarios by difficulty, then scenario files by name."""
+    return (BUILT_IN.index(name) if name in BUILT_IN else len(BUILT_IN), name)
+
+
 def group(rows: list[dict[str, Any]]) -> dict[tuple[str, int, str], Config]:
-    """Configurations keyed by (scenario, defenders, planner), in the order planners are listed."""
+    """Configurations keyed by (scenario, defenders, planner): by difficulty, defenders, then planner."""
     out: dict[tuple[str, int, str], Config] = {}
     for row in rows:
         key = (row["scenario"], int(row["defenders"]), row["planner"])
         out.setdefault(key, Config(*key)).rows.append(row)
     order = {p: i for i, p in enumerate(PLANNERS)}
-    return dict(sorted(out.items(), key=lambda item: (item[0][0], item[0][1], order.get(item[0][2], 99))))
+    return dict(
+        sorted(out.items(), key=lambda item: (scenario_order(item[0][0]), item[0][1], order.get(item[0][2], 99)))
+    )
 
 
 def fisher_p(ours: Config, naive: Config) -> float:
@@ -107,17 +116,20 @@ def welch_p(a: list[float], b: list[float]) -> float:
     """Two-sided Welch t test of equal means (NaN with fewer than two values on a side or no variance)."""
     if len(a) < 2 or len(b) < 2 or (np.std(a) == 0 and np.std(b) == 0):
         return math.nan
-    return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+    with warnings.catch_warnings():  # near-identical samples (the same straight run every time) are fine
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
 
 
 def _fmt(value: float, digits: int = 1) -> str:
     return "–" if value is None or not math.isfinite(value) else f"{value:.{digits}f}"
 
 
-def _p(value: float) -> str:
+def _p(value: float, difference: str) -> str:
+    """A p value, bold when significant at ρ, with the difference it tests (ours minus naive)."""
     if not math.isfinite(value):
         return "–"
-    return f"**{value:.3f}**" if value <= RHO else f"{value:.3f}"
+    return (f"**{value:.3f}**" if value <= RHO else f"{value:.3f}") + f" ({difference})"
 
 
 def _mean_ci(values: list[float]) -> str:
@@ -144,15 +156,18 @@ def markdown_table(configs: dict[tuple[str, int, str], Config]) -> str:
         paper_time = PAPER_TIME_S.get(planner, "")
         if (scenario, defenders) == ("hard", 60) and vs_naive:
             paper_time = PAPER_HARD_60["time"]
+        naive_times = naive.values("time_to_target_s") if vs_naive else []
+        success_gap = f"{cfg.successes / cfg.n - naive.successes / naive.n:+.0%}" if vs_naive else ""
+        time_gap = f"{np.mean(times) - np.mean(naive_times):+.1f} s" if times and naive_times else ""
         decisions = mean_interval(cfg.values("decisions_per_s"))[0]
         planner_ms = mean_interval(cfg.values("planner_cycle_ms_p50"))[0]
         model_ms = mean_interval(cfg.values("model_cycle_ms_p50"))[0]
         lines.append(
             f"| {scenario} | {defenders} | {planner} | {cfg.n} "
             f"| {cfg.successes / cfg.n:.0%} [{low:.0%}, {high:.0%}] | {paper_success} "
-            f"| {_p(fisher_p(cfg, naive)) if vs_naive else ''} "
+            f"| {_p(fisher_p(cfg, naive), success_gap) if vs_naive else ''} "
             f"| {_mean_ci(times)} | {paper_time} "
-            f"| {_p(welch_p(times, naive.values('time_to_target_s'))) if vs_naive else ''} "
+            f"| {_p(welch_p(times, naive_times), time_gap) if vs_naive else ''} "
             f"| {_mean_ci(cfg.values('time_after_learning_s'))} | {_fmt(decisions)} | {_fmt(planner_ms, 2)} "
             f"| {_fmt(model_ms, 2)} | {int(sum(cfg.values('tick_overruns')))} |"
         )

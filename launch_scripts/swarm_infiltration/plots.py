@@ -27,6 +27,7 @@ from swarm_infiltration.campaign import (
     markdown_table,
     mean_interval,
     model_table,
+    scenario_order,
     success_interval,
 )
 from swarm_infiltration.launcher import MONTE_CARLO, PLANNERS
@@ -51,10 +52,7 @@ FIGURES = {
 
 
 def _scenarios(configs: dict[tuple[str, int, str], Config]) -> list[str]:
-    return sorted(
-        {key[0] for key in configs},
-        key=lambda s: ("easy", "medium", "hard").index(s) if s in ("easy", "medium", "hard") else 3,
-    )
+    return sorted({key[0] for key in configs}, key=scenario_order)
 
 
 def _per_scenario(configs, title: str, ylabel: str, point, out: Path) -> None:
