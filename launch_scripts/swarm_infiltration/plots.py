@@ -81,6 +81,7 @@ def _per_scenario(configs, title: str, ylabel: str, point, out: Path) -> None:
         ax.set_title(f"{scenario}")
         ax.set_xlabel("defenders")
         ax.set_ylabel(ylabel)
+        ax.set_ylim(bottom=0.0)  # times and rates; an interval below 0 is cut at 0
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(f"{title} (mean, {LEVEL:.0%} interval; labels: episodes)")
@@ -174,6 +175,7 @@ def _figure9(configs, out: Path) -> None:
         ax.set_title(f"{title}\n{scenario}", fontsize=9)
         ax.set_xlabel("defenders")
         ax.set_ylabel("ms per iteration (episode median)")
+        ax.set_ylim(bottom=0.0)
         ax.grid(alpha=0.3)
         if ax.lines:
             ax.legend(fontsize=8)
