@@ -31,6 +31,7 @@ from swarm_infiltration.plots import FIGURES, plot
 from swarm_infiltration.sweep import (
     COLUMNS,
     RESULTS_FILE,
+    SWEEP_LOG,
     EpisodeSpec,
     ResultsFile,
     SweepError,
@@ -194,7 +195,8 @@ def test_two_episode_sweep_resumes_and_plots(tmp_path):
     again = cli([*SWEEP, "--out", str(out)])
     assert again.returncode == 0 and "0 episodes run, 2 already finished" in again.stdout
     assert (out / RESULTS_FILE).read_bytes() == before
-    assert len(json.loads((out / "sweep.json").read_text())["episodes"]) == 2
+    invocations = [json.loads(line) for line in (out / SWEEP_LOG).read_text().splitlines()]
+    assert [len(i["episodes"]) for i in invocations] == [2, 2]
     # a third repeat, interrupted while its nodes run: exit 130, its nodes stop, the results stay as they were
     sweep = subprocess.Popen([CLI, *SWEEP[:-1], "3", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert wait_until(lambda: episode_nodes(seed=2), timeout=120)

@@ -152,9 +152,10 @@ def markdown_table(configs: dict[tuple[str, int, str], Config]) -> str:
         low, high = success_interval(cfg.successes, cfg.n)
         vs_naive = planner != "naive" and naive is not None
         times = cfg.values("time_to_target_s")
-        paper_success = PAPER_HARD_60["success"] if (scenario, defenders) == ("hard", 60) and vs_naive else ""
+        hard_60 = (scenario, defenders) == ("hard", 60) and planner in MONTE_CARLO
+        paper_success = PAPER_HARD_60["success"] if hard_60 else ""
         paper_time = PAPER_TIME_S.get(planner, "")
-        if (scenario, defenders) == ("hard", 60) and vs_naive:
+        if hard_60:
             paper_time = PAPER_HARD_60["time"]
         naive_times = naive.values("time_to_target_s") if vs_naive else []
         success_gap = f"{cfg.successes / cfg.n - naive.successes / naive.n:+.0%}" if vs_naive else ""

@@ -41,6 +41,7 @@ from swarm_sim.params import PARAMETER_NAMES
 from swarm_sim.scenario import TICKS_PER_SECOND
 
 RESULTS_FILE = "results.csv"
+SWEEP_LOG = "sweeps.jsonl"
 DOMAIN_IDS = range(101, 233)
 """Domains a sweep may claim: above those of the tests (1-100), below Cyclone DDS's port-mapping limit (232)."""
 LEARNED = ("separation_radius", "alignment_radius", "cohesion_radius")
@@ -339,9 +340,10 @@ def sweep(
     if keep_recordings:
         record_dir = str((out / "recordings").resolve())
         Path(record_dir).mkdir(exist_ok=True)
-    (out / "sweep.json").write_text(
-        json.dumps({"episodes": [asdict(s) for s in specs], "version": __version__}, indent=1) + "\n"
-    )
+    with (out / SWEEP_LOG).open("a") as log:  # one line per invocation: what was asked, and when
+        started = datetime.now(UTC).isoformat(timespec="seconds")
+        log.write(json.dumps({"started": started, "version": __version__, "episodes": [asdict(s) for s in specs]}))
+        log.write("\n")
     rows = (
         _ray(pending, record_dir, ray_address, cpus_per_episode)
         if ray_address
