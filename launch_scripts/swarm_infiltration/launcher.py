@@ -23,13 +23,12 @@ from pathlib import Path
 from typing import Any
 
 from swarm_msgs_py import __version__
-from swarm_msgs_py.diagnostics import values_of
-from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_LATCHED, Context, Node, message_type, spin_once
+from swarm_msgs_py.convert import EpisodeStatus
+from swarm_msgs_py.diagnostics import DiagnosticArray, values_of
+from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_LATCHED, Context, Node, spin_once
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig
 from swarm_sim.scenario import load_scenario
 
-EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
-DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
 MONTE_CARLO = ("has", "dss1", "dss3")
 """Planners that learn a model (and observe first); the others are naive baselines."""
 PLANNERS = ("naive", "naive_flee", *MONTE_CARLO)

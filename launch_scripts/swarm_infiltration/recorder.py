@@ -19,6 +19,7 @@ import yaml
 from mcap.writer import CompressionType, Writer
 
 from swarm_msgs_py import __version__
+from swarm_msgs_py.convert import EpisodeStatus
 from swarm_msgs_py.definitions import schema_text, type_hash
 from swarm_msgs_py.runtime import (
     Node,
@@ -31,7 +32,6 @@ from swarm_msgs_py.runtime import (
 )
 from swarm_msgs_py.topics import TOPICS
 
-EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
 METADATA_NAME = "swarm_infiltration"
 

@@ -26,7 +26,7 @@ from mcap.stream_reader import StreamReader
 from swarm_infiltration.recorder import METADATA_NAME
 from swarm_infiltration.render import render
 from swarm_models.has.ellipse import Ellipse, coverage
-from swarm_msgs_py.convert import stamp_ns, unpack_ellipse_forecast, unpack_world_state
+from swarm_msgs_py.convert import EpisodeStatus, stamp_ns, unpack_ellipse_forecast, unpack_world_state
 from swarm_msgs_py.diagnostics import values_of
 from swarm_msgs_py.runtime import Context, Node, message_type
 from swarm_msgs_py.runtime.discovery import discovery_from_env
@@ -34,7 +34,6 @@ from swarm_msgs_py.topics import BY_NAME
 from swarm_sim.params import BoidsParams
 from swarm_sim.scenario import TICKS_PER_SECOND, scenario_from_dict, stamp_tick
 
-EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 LEAD_TICKS = (60, 300, 780)
 """HAS coverage lead times: 1 s, 5 s and 13 s (paper figure 8b)."""

@@ -36,15 +36,16 @@ from tqdm import tqdm
 
 from swarm_infiltration.launcher import MONTE_CARLO, OBSERVE_TICKS, START_TIMEOUT_S
 from swarm_infiltration.recording import read_recording, report
+from swarm_models.dss import VARIANTS
 from swarm_msgs_py import __version__
-from swarm_sim.params import PARAMETER_NAMES
 from swarm_sim.scenario import TICKS_PER_SECOND
 
 RESULTS_FILE = "results.csv"
 SWEEP_LOG = "sweeps.jsonl"
 DOMAIN_IDS = range(101, 233)
 """Domains a sweep may claim: above those of the tests (1-100), below Cyclone DDS's port-mapping limit (232)."""
-LEARNED = ("separation_radius", "alignment_radius", "cohesion_radius")
+LEARNED = tuple(dict.fromkeys(name for learned, _ in VARIANTS.values() for name in learned))
+"""Every parameter a DSS variant learns (r_s, r_a, r_c)."""
 COLUMNS = [
     "key",
     "scenario",
@@ -78,7 +79,6 @@ COLUMNS = [
     "version",
     "finished_at",
 ]
-assert set(LEARNED) <= set(PARAMETER_NAMES)
 
 
 class SweepError(ValueError):

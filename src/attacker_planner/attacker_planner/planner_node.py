@@ -21,6 +21,9 @@ from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.naive import flee_accel, naive_accel
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_msgs_py.convert import (
+    AccelStamped,
+    EllipseForecast,
+    EpisodeStatus,
     MalformedMessageError,
     SwarmEstimate,
     WorldState,
@@ -28,7 +31,7 @@ from swarm_msgs_py.convert import (
     unpack_ellipse_forecast,
     unpack_world_state,
 )
-from swarm_msgs_py.diagnostics import OK, WARN, RollingStats, diagnostic_array
+from swarm_msgs_py.diagnostics import OK, WARN, DiagnosticArray, RollingStats, diagnostic_array
 from swarm_msgs_py.runtime import (
     QOS_DEFAULT,
     QOS_LATCHED,
@@ -36,15 +39,9 @@ from swarm_msgs_py.runtime import (
     Node,
     ParameterDescriptor,
     ParameterSpec,
-    message_type,
     run_node,
 )
 from swarm_sim.params import BoidsParams
-
-AccelStamped = message_type("geometry_msgs/msg/AccelStamped")
-EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
-EllipseForecast = message_type("swarm_msgs/msg/EllipseForecast")
-DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
 
 NAIVE = ("naive", "naive_flee")
 PARAMETERS = (

@@ -18,6 +18,7 @@ import numpy as np
 from swarm_models.dss import DSSModel
 from swarm_models.has.forecast import EllipseForecaster
 from swarm_msgs_py.convert import (
+    EllipseForecast,
     EllipseSeries,
     MalformedMessageError,
     SwarmEstimate,
@@ -26,7 +27,7 @@ from swarm_msgs_py.convert import (
     pack_ellipse_forecast,
     unpack_world_state,
 )
-from swarm_msgs_py.diagnostics import OK, WARN, RollingStats, diagnostic_array
+from swarm_msgs_py.diagnostics import OK, WARN, DiagnosticArray, RollingStats, diagnostic_array
 from swarm_msgs_py.runtime import (
     QOS_DEFAULT,
     QOS_RELIABLE_LATEST,
@@ -34,13 +35,10 @@ from swarm_msgs_py.runtime import (
     ParameterDescriptor,
     ParameterSpec,
     QoSProfile,
-    message_type,
     run_node,
 )
 from swarm_sim.scenario import tick_stamp_ns
 
-EllipseForecast = message_type("swarm_msgs/msg/EllipseForecast")
-DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
 STATE_QUEUE = QoSProfile(depth=256)
 """Deep enough to hold every state that arrives while a learning cycle runs."""
 

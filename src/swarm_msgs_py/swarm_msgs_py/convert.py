@@ -16,6 +16,8 @@ WorldState = message_type("swarm_msgs/msg/WorldState")
 EllipseForecast = message_type("swarm_msgs/msg/EllipseForecast")
 SwarmEstimate = message_type("swarm_msgs/msg/SwarmEstimate")
 Header = message_type("std_msgs/msg/Header")
+EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
+AccelStamped = message_type("geometry_msgs/msg/AccelStamped")
 
 FRAME_ID = "world"
 

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from swarm_msgs_py.convert import header, stamp_ns
-from swarm_msgs_py.diagnostics import OK, WARN, RollingStats, diagnostic_array
+from swarm_msgs_py.convert import AccelStamped, EpisodeStatus, WorldState, header, stamp_ns
+from swarm_msgs_py.diagnostics import OK, WARN, DiagnosticArray, RollingStats, diagnostic_array
 from swarm_msgs_py.runtime import (
     QOS_BEST_EFFORT_LATEST,
     QOS_DEFAULT,
@@ -38,10 +38,6 @@ from swarm_sim.scenario import TICKS_PER_SECOND, ScenarioError, load_scenario, s
 from swarm_sim.world import Outcome, World, reset, step
 
 Clock = message_type("rosgraph_msgs/msg/Clock")
-AccelStamped = message_type("geometry_msgs/msg/AccelStamped")
-EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
-WorldState = message_type("swarm_msgs/msg/WorldState")
-DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
 
 PHASES = {
     None: EpisodeStatus.PHASE_RUNNING,
