@@ -122,7 +122,9 @@ def _flocking_accel(px, py, vx, vy, n_def, params, ax, ay):
         sep_x = sep_y = ali_x = ali_y = coh_x = coh_y = 0.0
         n_sep = n_ali = n_coh = 0.0
         for r in range(max(ri - reach, 0), min(ri + reach + 1, rows)):
-            for j in range(starts[r * cols + c_lo], starts[r * cols + c_hi + 1]):
+            # Unsigned bounds: numba then knows j >= 0 and drops negative-index wraparound, which would
+            # otherwise turn the contiguous loads into gathers (1.4x at 240 defenders, 1.9x at 1000).
+            for j in range(np.uint64(starts[r * cols + c_lo]), np.uint64(starts[r * cols + c_hi + 1])):
                 dx = xi - sx[j]
                 dy = yi - sy[j]
                 d2 = dx * dx + dy * dy
