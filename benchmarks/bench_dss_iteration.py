@@ -1,6 +1,6 @@
 """One DSS learning iteration (n = 20 simulations of e = 20 ticks per learned parameter, batched in one kernel
-call) at 60, 120 and 240 defenders for DSS-1 and DSS-3, against running the same simulations one after
-another in the same run.
+call) at 60, 120 and 240 defenders for DSS-1 and DSS-3, against running the same candidate simulations one
+after another in the same run; on one thread and on every core (numba threads over the batch's worlds).
 
     python benchmarks/bench_dss_iteration.py [--iterations 30]
 """
@@ -8,8 +8,10 @@ another in the same run.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
+import numba
 import numpy as np
 
 from swarm_models.dss import VARIANTS, ParameterLearner
@@ -17,8 +19,18 @@ from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, simulate_swarm, step
 
 
-def measure(scenario, learned: tuple[str, ...], decay: float, n: int, iterations: int) -> dict[str, float]:
-    """Median ms of one batched iteration and of the same simulations one by one."""
+def median_ms(fn, iterations: int) -> float:
+    fn()
+    samples = []
+    for _ in range(iterations):
+        t0 = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t0)
+    return float(np.median(samples) * 1e3)
+
+
+def measure(scenario, learned: tuple[str, ...], decay: float, n: int, iterations: int, threads: int):
+    """Median ms of one batched iteration and of the same kind of candidate batch simulated one by one."""
     world = reset(scenario, n, np.random.default_rng(n), 0.0)
     history = {}
     for _ in range(1100):
@@ -31,22 +43,13 @@ def measure(scenario, learned: tuple[str, ...], decay: float, n: int, iterations
     def batched():
         learner.iterate(old.defender_pos, old.defender_vel, world.defender_pos, wps, old.waypoint_index)
 
-    params = np.tile(learner.params().as_array(), (len(learned) * learner.simulations, 1))
-
     def one_by_one():
-        for p in params:
+        _, batch = learner.candidates()
+        for p in batch:
             simulate_swarm(old.defender_pos, old.defender_vel, old.waypoint_index, wps, p, learner.horizon)
 
-    timings = {}
-    for name, fn in (("batched", batched), ("one_by_one", one_by_one)):
-        fn()
-        samples = []
-        for _ in range(iterations):
-            t0 = time.perf_counter()
-            fn()
-            samples.append(time.perf_counter() - t0)
-        timings[name] = np.median(samples) * 1e3
-    return timings
+    numba.set_num_threads(threads)
+    return median_ms(batched, iterations), median_ms(one_by_one, iterations)
 
 
 def main() -> None:
@@ -54,15 +57,21 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=30)
     args = parser.parse_args()
     scenario = load_scenario("medium")
-    print(f"{'variant':>7} | {'defenders':>9} | {'iteration p50 ms':>16} | {'one-by-one p50 ms':>17} | {'ratio':>6}")
-    print("-" * 70)
+    cores = numba.config.NUMBA_NUM_THREADS
+    print(f"numba threads available: {cores} (os.cpu_count() = {os.cpu_count()})")
+    print(
+        f"{'variant':>7} | {'defenders':>9} | {'threads':>7} | {'iteration p50 ms':>16} | "
+        f"{'one-by-one p50 ms':>17} | ratio"
+    )
+    print("-" * 80)
     for variant, (learned, decay) in VARIANTS.items():
         for n in (60, 120, 240):
-            timings = measure(scenario, learned, decay, n, args.iterations)
-            print(
-                f"{variant:>7} | {n:>9} | {timings['batched']:>16.1f} | {timings['one_by_one']:>17.1f} | "
-                f"{timings['one_by_one'] / timings['batched']:>5.1f}x"
-            )
+            for threads in sorted({1, cores}):
+                batched, single = measure(scenario, learned, decay, n, args.iterations, threads)
+                print(
+                    f"{variant:>7} | {n:>9} | {threads:>7} | {batched:>16.1f} | {single:>17.1f} | "
+                    f"{single / batched:>4.1f}x"
+                )
 
 
 if __name__ == "__main__":

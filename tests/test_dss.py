@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from swarm_models.dss import RANGES, DSSModel, ParameterLearner
+from swarm_models.learning_curve import learning_curve
 from swarm_models.waypoint_quality import learn_and_patrol, waypoint_quality
 from swarm_models.waypoints import current_waypoint, simplify, waypoint_hit_rate
 from swarm_sim.scenario import load_scenario
@@ -85,16 +86,9 @@ def test_dss_model_learns_only_after_the_observation_phase():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 4, 7])
-def test_dss1_learns_r_s_with_its_learned_waypoints(seed):
-    """Paper fig. 8a setup: medium, 100 defenders, 60 s of learning after the observation phase (an iteration
-    every 3 ticks). Measured on seeds 0-9: within 10 % of r_s = 30 on 8 of 10."""
-    scenario = load_scenario("medium")
-    world = reset(scenario, 100, np.random.default_rng(100 + seed), 0.0)
-    model = DSSModel("dss1", seed=seed)
-    for _ in range(1000 + 3600):
-        world = step(world, np.zeros(2), scenario, 10**9)
-        model.observe(world.tick, world.defender_pos, world.defender_vel)
-        if world.tick > 1000 and world.tick % 3 == 0:
-            model.iterate()
-    assert model.learner.estimate_["separation_radius"] == pytest.approx(30.0, rel=0.10)
+def test_dss1_learns_r_s_with_its_learned_waypoints():
+    """Paper fig. 8a setup (medium, 100 defenders, 60 s of learning): r_s within 10 % of 30 on at least 4 of
+    seeds 0-4 (``python benchmarks/dss_learning_curves.py`` reports all 10 seeds), and the error falls."""
+    curves = [learning_curve("dss1", seed)["separation_radius"] for seed in range(5)]
+    assert sum(curve[-1] <= 0.1**2 for curve in curves) >= 4
+    assert np.median([curve[-1] for curve in curves]) < np.median([curve[0] for curve in curves])

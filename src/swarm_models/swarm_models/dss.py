@@ -129,8 +129,9 @@ class ParameterLearner:
         self.rng, self.estimate_, self.rates_ = rng, estimate, rates
         self.iteration_, self.error_ = 0, float("nan")
 
-    def iterate(self, start_pos, start_vel, end_pos, waypoints, waypoint_index) -> None:
-        """One learning iteration from the state ``horizon`` ticks ago to the positions observed now."""
+    def candidates(self) -> tuple[np.ndarray, np.ndarray]:
+        """This iteration's draws, (learned, n), and the (learned · n, P) parameter batch they make: for each
+        learned parameter, n vectors with it uniform in its range and the others at their current estimates."""
         base = self.params().as_array()
         n, m = self.simulations, len(self.learned)
         batch = np.tile(base, (m * n, 1))
@@ -139,6 +140,12 @@ class ParameterLearner:
             low, high = RANGES[name]
             draws[i] = self.rng.uniform(low, high, n)
             batch[i * n : (i + 1) * n, PARAMETER_INDEX[name]] = draws[i]
+        return draws, batch
+
+    def iterate(self, start_pos, start_vel, end_pos, waypoints, waypoint_index) -> None:
+        """One learning iteration from the state ``horizon`` ticks ago to the positions observed now."""
+        m, n = len(self.learned), self.simulations
+        draws, batch = self.candidates()
         final = simulate_swarm(
             start_pos, start_vel, waypoint_index, waypoints, batch, self.horizon, self.waypoint_radius
         )[-1]

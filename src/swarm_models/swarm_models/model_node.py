@@ -13,6 +13,7 @@ import sys
 import time
 from typing import Any
 
+import numba
 import numpy as np
 
 from swarm_models.dss import DSSModel
@@ -57,6 +58,15 @@ PARAMETERS = (
     ParameterSpec("t_sigma", 0.40, ParameterDescriptor("HAS switch threshold on the std", from_value=0.0)),
     ParameterSpec("simulations", 20, ParameterDescriptor("DSS n", from_value=2)),
     ParameterSpec("sim_horizon", 20, ParameterDescriptor("DSS e, ticks", from_value=1)),
+    ParameterSpec(
+        "threads",
+        1,
+        ParameterDescriptor(
+            "numba threads over DSS's batch of simulations (1 leaves the other cores to the simulator and planner)",
+            from_value=1,
+            to_value=numba.config.NUMBA_NUM_THREADS,
+        ),
+    ),
 )
 
 
@@ -64,6 +74,7 @@ class ModelNode(Node):
     def __init__(self) -> None:
         super().__init__("swarm_model")
         p = self.declare_parameters(PARAMETERS)
+        numba.set_num_threads(p["threads"])
         self.kind = p["model"]
         if self.kind == "has":
             self.has = EllipseForecaster(
