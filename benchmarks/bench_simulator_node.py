@@ -1,7 +1,8 @@
 """The simulator node in real time: 240 defenders at 60 Hz for 60 s of sim time, as a separate process, with
-a subscriber to /swarm/state in this process. Reports the achieved tick rate, tick jitter p50/p99 (lateness
-of each tick against its absolute deadline) and overruns from the node's final /diagnostics, next to the
-same node with 0 defenders (the cost of the runtime alone) measured in the same run.
+a subscriber to /swarm/state in this process. Reports the achieved tick rate and overruns from the node's
+final /diagnostics, and tick jitter (lateness of each tick against its absolute deadline): the p50 of the
+last 10 s, the worst p99 of any 10 s window and the largest over the whole run (from every /diagnostics
+message), next to the same node with 0 defenders (the cost of the runtime alone) measured in the same run.
 
     python benchmarks/bench_simulator_node.py [--seconds 60] [--defenders 240] [--rate-hz 60]
 """
@@ -56,7 +57,11 @@ def run(defenders: int, args: argparse.Namespace) -> dict[str, str]:
     for _ in range(20):
         spin_once(node, timeout_sec=0.05)
     ctx.shutdown()
-    final = values_of(diags[-1])
+    every = [values_of(d) for d in diags]
+    every = [v for v in every if "jitter_ms_p99" in v]
+    final = every[-1]
+    final["jitter_ms_p99"] = str(max(float(v["jitter_ms_p99"]) for v in every))
+    final["jitter_ms_max"] = str(max(float(v["jitter_ms_max"]) for v in every))
     final["states_received"] = str(states[0])
     return final
 
@@ -71,15 +76,15 @@ def main() -> None:
     rows = {n: run(n, args) for n in (args.defenders, 0)}
     print(f"simulator node, {args.rate_hz:g} Hz, {args.seconds:g} s of sim time, one subscriber in another process")
     print(
-        f"{'defenders':>9} | {'rate Hz':>8} | {'jitter p50 ms':>13} | {'jitter p99 ms':>13} | {'max ms':>7} | "
+        f"{'defenders':>9} | {'rate Hz':>8} | {'jitter p50 ms':>13} | {'worst 10 s p99 ms':>17} | {'max ms':>7} | "
         f"{'overruns':>8} | {'tick cost p99 ms':>16} | {'p99 ratio':>9}"
     )
-    print("-" * 108)
+    print("-" * 112)
     base = float(rows[0]["jitter_ms_p99"])
     for n, v in rows.items():
         print(
             f"{n:>9} | {float(v['rate_hz_achieved']):>8.3f} | {float(v['jitter_ms_p50']):>13.3f} | "
-            f"{float(v['jitter_ms_p99']):>13.3f} | {float(v['jitter_ms_max']):>7.3f} | {v['overruns']:>8} | "
+            f"{float(v['jitter_ms_p99']):>17.3f} | {float(v['jitter_ms_max']):>7.3f} | {v['overruns']:>8} | "
             f"{float(v['tick_cost_ms_p99']):>16.3f} | {float(v['jitter_ms_p99']) / base:>8.2f}x"
         )
 
