@@ -46,7 +46,9 @@ def measure(scenario, learned: tuple[str, ...], decay: float, n: int, iterations
     def one_by_one():
         _, batch = learner.candidates()
         for p in batch:
-            simulate_swarm(old.defender_pos, old.defender_vel, old.waypoint_index, wps, p, learner.horizon)
+            simulate_swarm(
+                old.defender_pos, old.defender_vel, old.waypoint_index, wps, p, learner.horizon, every=learner.horizon
+            )
 
     numba.set_num_threads(threads)
     return median_ms(batched, iterations), median_ms(one_by_one, iterations)

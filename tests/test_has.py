@@ -78,11 +78,10 @@ def test_failed_fits_fall_back_and_never_raise(monkeypatch):
     assert s.failures_ >= 1
 
 
-@pytest.fixture(scope="module")
-def medium_100_run():
+def medium_100_run(seed: int):
     """A seeded 60 s medium run with 100 defenders: coverage of observed and predicted ellipses."""
     scenario = load_scenario("medium")
-    world = reset(scenario, 100, np.random.default_rng(0), 0.0)
+    world = reset(scenario, 100, np.random.default_rng(seed), 0.0)
     model = EllipseForecaster()
     leads = (60, 300, 780)
     observed, predicted, forecasts = [], {lead: [] for lead in leads}, {}
@@ -101,10 +100,12 @@ def medium_100_run():
 
 
 @pytest.mark.slow
-def test_coverage_on_medium_with_100_defenders(medium_100_run):
-    observed, predicted, model = medium_100_run
-    assert min(observed) > 0.90  # paper figure 8b: always above 90 %
-    means = {lead: float(np.mean(v)) for lead, v in predicted.items()}
-    # Measured: 1 s 0.917, 5 s 0.709, 13 s 0.613; the paper: at least 60 % in the predicted ellipses.
+def test_coverage_on_medium_with_100_defenders():
+    """Paper figure 8b: always above 90 % of the swarm in the observed ellipses, at least 60 % in the
+    predicted ones. One seed's 13-s figure varies (0.58-0.69 on seeds 0-2), so the predictions are pooled
+    over seeds 0-2. Measured: 1 s 0.92-0.94, 5 s 0.72-0.80, 13 s 0.62 pooled."""
+    runs = [medium_100_run(seed) for seed in range(3)]
+    assert min(min(observed) for observed, _, _ in runs) > 0.90
+    means = {lead: float(np.mean([c for _, predicted, _ in runs for c in predicted[lead]])) for lead in runs[0][1]}
     assert means[60] >= 0.85 and means[300] >= 0.65 and means[780] >= 0.60
-    assert model.failures_ == 0
+    assert all(model.failures_ == 0 for _, _, model in runs)

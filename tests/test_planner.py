@@ -56,12 +56,13 @@ def test_dss_plan_never_collides_with_the_simulated_swarm():
     defenders = simulate_swarm(
         world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, scenario.boids, 800
     )[:, 0]
-    start = TARGET + [150.0, 40.0]
+    start = TARGET + [200.0, 40.0]  # outside the swarm, which lies between it and the target
     plan = MonteCarloPlanner(np.random.default_rng(2)).plan_dss(start, np.zeros(2), TARGET, 10.0, defenders, 6.0)
     assert np.isfinite(plan.reward)
     path = rollout_paths(start, np.zeros(2), plan.action[None], 800, 1.0)
     reach = np.argmax(np.linalg.norm(path[:, 0] - TARGET, axis=1) <= 10.0) or 800
     assert not defender_collisions(path[:reach], defenders[:reach], 6.0).any()
+    assert np.isneginf(plan.rewards).any()  # some rollouts did hit the swarm
 
 
 def test_pruned_collision_check_equals_brute_force():

@@ -147,8 +147,8 @@ class ParameterLearner:
         m, n = len(self.learned), self.simulations
         draws, batch = self.candidates()
         final = simulate_swarm(
-            start_pos, start_vel, waypoint_index, waypoints, batch, self.horizon, self.waypoint_radius
-        )[-1]
+            start_pos, start_vel, waypoint_index, waypoints, batch, self.horizon, self.waypoint_radius, self.horizon
+        )[0]
         errors = np.linalg.norm(final - end_pos[None], axis=2).reshape(m, n, -1)  # (m, n, defenders)
         for i, name in enumerate(self.learned):
             self.estimate_[name] = self._update(name, draws[i], errors[i])

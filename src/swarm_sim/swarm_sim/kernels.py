@@ -42,6 +42,8 @@ _RS, _RA, _RC, _WS, _WA, _WC, _MW, _VMAX, _FMAX, _VDRIVE = (
 )
 _CELLS_PER_RADIUS = 2.0
 """Grid cells per largest rule radius: smaller cells mean fewer candidates that are out of reach."""
+_LANES = 4
+"""float64 lanes of the vectorized neighbour loop (AVX2 and numba's default 256-bit AVX-512)."""
 _REASSOCIATE = {"reassoc", "nsz", "contract", "arcp"}
 """Fast-math flags of the neighbour sums: reassociation lets LLVM vectorize them (results stay deterministic).
 The kernels also use numpy's error model: a Python zero-division check in the inner loop would stop that."""
@@ -113,7 +115,9 @@ def _flocking_accel(px, py, vx, vy, n_def, params, ax, ay, keys, order, starts, 
 
     Agents are sorted by grid cell (cells of r/2), so the candidates of one agent lie in a few contiguous
     runs of the sorted arrays, one per grid row; the inner loop is branch-free, which lets LLVM vectorize it.
-    ``keys`` ... ``ey`` are work buffers of at least m entries (``starts``: ``_cell_budget(m) + 1``).
+    Each run is read to a whole number of vector lanes (``_LANES``), the agents past its end masked out, so
+    no scalar remainder loop runs. ``keys``, ``order`` are work buffers of at least m entries, ``sx`` ...
+    ``ey`` of m + _LANES - 1, ``starts`` of ``_cell_budget(m) + 1``.
     """
     rs, ra, rc = params[_RS], params[_RA], params[_RC]
     rmax = max(rs, ra, rc)
@@ -138,6 +142,11 @@ def _flocking_accel(px, py, vx, vy, n_def, params, ax, ay, keys, order, starts, 
     for s in range(m):
         i = order[s]
         sx[s], sy[s], ex[s], ey[s] = px[i], py[i], vx[i], vy[i]
+    pad = m + _LANES - 1  # finite values past the last run's end, read and masked out
+    sx[m:pad] = 0.0
+    sy[m:pad] = 0.0
+    ex[m:pad] = 0.0
+    ey[m:pad] = 0.0
     rs2, ra2, rc2 = rs * rs, ra * ra, rc * rc
     for s in range(m):
         i = order[s]
@@ -152,15 +161,18 @@ def _flocking_accel(px, py, vx, vy, n_def, params, ax, ay, keys, order, starts, 
         for r in range(max(ri - reach, 0), min(ri + reach + 1, rows)):
             # Unsigned bounds: numba then knows j >= 0 and drops negative-index wraparound, which would
             # otherwise turn the contiguous loads into gathers (1.4x at 240 defenders, 1.9x at 1000).
-            for j in range(np.uint64(starts[r * cols + c_lo]), np.uint64(starts[r * cols + c_hi + 1])):
+            lo = starts[r * cols + c_lo]
+            end = starts[r * cols + c_hi + 1]
+            for j in range(np.uint64(lo), np.uint64(lo + -(-(end - lo) // _LANES) * _LANES)):
                 dx = xi - sx[j]
                 dy = yi - sy[j]
                 d2 = dx * dx + dy * dy
-                other = 1.0 if d2 > 0.0 else 0.0  # 0 < d: never oneself, nor an agent on the same spot
-                in_sep = other if d2 < rs2 else 0.0
-                in_ali = other if d2 < ra2 else 0.0
-                in_coh = other if d2 < rc2 else 0.0
-                w = in_sep / (d2 + (1.0 - other))  # unit(x_i - x_j) / d = (x_i - x_j) / d^2
+                # 0 < d: never oneself, nor an agent on the same spot, nor one past the run's end
+                d2 = d2 if (d2 > 0.0) & (j < end) else math.inf
+                in_sep = 1.0 if d2 < rs2 else 0.0
+                in_ali = 1.0 if d2 < ra2 else 0.0
+                in_coh = 1.0 if d2 < rc2 else 0.0
+                w = in_sep / d2  # unit(x_i - x_j) / d = (x_i - x_j) / d^2
                 sep_x += dx * w
                 sep_y += dy * w
                 n_sep += in_sep
@@ -201,11 +213,12 @@ def _rules_accel(sums, px, py, vx, vy, n_def, params, ax, ay):
 
 @nb.njit(cache=True)
 def _workspace(n: int):
-    """Work buffers of one world tick with n defenders and room for the attacker: positions and velocities
-    in agent order, the same sorted by cell, cell keys and order, cell starts, accelerations, rule sums.
+    """Work buffers of one world tick with n defenders, room for the attacker and for the lanes read past the
+    last run: positions and velocities in agent order, the same sorted by cell, cell keys and order, cell
+    starts, accelerations, rule sums.
     Separate 1-d arrays, not rows of one 2-d array: numba types rows as non-contiguous, which stops
     the neighbour loop from vectorizing."""
-    m = n + 1
+    m = n + _LANES
     return (
         np.empty(m),
         np.empty(m),
@@ -307,13 +320,16 @@ def tick_batch(pos, vel, wp_index, waypoints, params, att_pos, att_vel, att_acc,
 
 @nb.njit(cache=True, parallel=True)
 def simulate_defenders(pos, vel, wp_index, waypoints, params, ticks, waypoint_radius, out):
-    """Advance B defender-only worlds by ``ticks`` ticks in place, writing positions per tick to ``out``.
+    """Advance B defender-only worlds by ``ticks`` ticks in place, recording positions in ``out``.
 
-    ``out`` has shape (ticks, B, N, 2); the attacker is not part of these worlds (a model's view of the
-    swarm, whose future does not depend on the attacker's action). The worlds are independent, so they run
-    in parallel on numba's threads (``numba.set_num_threads``); results do not depend on the thread count.
+    ``out`` has shape (K, B, N, 2) with K dividing ``ticks``: it receives the positions after every
+    (ticks / K)-th tick (K = ticks: every tick; K = 1: the final positions only). The attacker is not part
+    of these worlds (a model's view of the swarm, whose future does not depend on the attacker's action).
+    The worlds are independent, so they run in parallel on numba's threads (``numba.set_num_threads``);
+    results do not depend on the thread count.
     """
     batch, n = pos.shape[0], pos.shape[1]
+    every = ticks // out.shape[0]
     att = np.zeros((batch, 2))
     att_v = np.zeros((batch, 2))
     att_a = np.zeros((batch, 2))
@@ -321,4 +337,5 @@ def simulate_defenders(pos, vel, wp_index, waypoints, params, ticks, waypoint_ra
         work = _workspace(n)
         for t in range(ticks):
             _tick_world(b, pos, vel, wp_index, waypoints, params, att, att_v, att_a, False, waypoint_radius, work)
-            out[t, b] = pos[b]
+            if (t + 1) % every == 0:
+                out[(t + 1) // every - 1, b] = pos[b]

@@ -125,8 +125,10 @@ def simulate_swarm(
     params: np.ndarray | BoidsParams,
     ticks: int,
     waypoint_radius: float = 5.0,
+    every: int = 1,
 ) -> np.ndarray:
-    """Simulate defender-only swarms forward; return positions per tick, shape (ticks, B, N, 2).
+    """Simulate defender-only swarms forward; return the positions after every ``every``-th tick, shape
+    (ticks // every, B, N, 2) (``every = ticks``: the final positions only).
 
     Parameters
     ----------
@@ -139,12 +141,14 @@ def simulate_swarm(
     params : BoidsParams, (P,) or (B, P)
         Parameter vector(s) in ``PARAMETER_NAMES`` order; B worlds are simulated together.
     """
+    if every < 1 or ticks % every:
+        raise ValueError(f"every={every!r} is invalid: expected a positive divisor of ticks={ticks}")
     p = params.as_array() if isinstance(params, BoidsParams) else np.asarray(params, dtype=np.float64)
     p = np.atleast_2d(p)
     batch = p.shape[0]
     pos = np.broadcast_to(defender_pos, (batch, *np.shape(defender_pos)[-2:])).astype(np.float64, copy=True)
     vel = np.broadcast_to(defender_vel, pos.shape).astype(np.float64, copy=True)
     idx = np.broadcast_to(np.asarray(waypoint_index, dtype=np.int64), (batch,)).copy()
-    out = np.empty((ticks, *pos.shape))
+    out = np.empty((ticks // every, *pos.shape))
     kernels.simulate_defenders(pos, vel, idx, np.asarray(waypoints, dtype=np.float64), p, ticks, waypoint_radius, out)
     return out
