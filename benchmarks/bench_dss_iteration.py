@@ -9,24 +9,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 import numba
 import numpy as np
+from timing import median_ms
 
 from swarm_models.dss import VARIANTS, ParameterLearner
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, simulate_swarm, step
-
-
-def median_ms(fn, iterations: int) -> float:
-    fn()
-    samples = []
-    for _ in range(iterations):
-        t0 = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - t0)
-    return float(np.median(samples) * 1e3)
 
 
 def measure(scenario, learned: tuple[str, ...], decay: float, n: int, iterations: int, threads: int):

@@ -10,9 +10,9 @@ same run. One core.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from timing import median_ms
 
 from attacker_planner.kinematics import sample_actions
 from attacker_planner.montecarlo import MonteCarloPlanner, score
@@ -72,17 +72,6 @@ def numpy_dss(rng, world, scenario, target):
         )
         collided[t] = (np.linalg.norm(paths[t, :, None] - pos[None], axis=2) < 6.0).any(axis=1)
     return score(paths, collided, target, 10.0)
-
-
-def median_ms(fn, repeats: int, worst: bool = False):
-    fn()
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - t0)
-    median = float(np.median(samples) * 1e3)
-    return (median, float(np.max(samples) * 1e3)) if worst else median
 
 
 def measure(scenario, target: np.ndarray, n: int, repeats: int) -> tuple[float, ...]:
