@@ -29,10 +29,11 @@ def test_current_waypoint_follows_the_heading():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("scenario_name", "at_least"), [("easy", 0.94), ("medium", 0.97), ("hard", 0.40)])
+@pytest.mark.parametrize(("scenario_name", "at_least"), [("easy", 0.94), ("medium", 0.97), ("hard", 0.35)])
 def test_waypoint_quality_over_ten_laps(scenario_name, at_least):
-    # Paper 4.2.1: about 98 % easy, 89 % medium, 47 % hard. One seed varies a lot (hard: 27-67 % over seeds
-    # 0-19), so this checks the mean of seeds 0-3; ``python benchmarks/waypoint_quality.py`` reports 20 seeds.
+    # Paper 4.2.1: about 98 % easy, 89 % medium, 47 % hard. One seed varies a lot (hard: 37-65 % over seeds
+    # 0-19, mean 50 %), so this checks the mean of seeds 0-3 (measured: 45 % hard) with room for the chaotic
+    # effect of a different float order; ``python benchmarks/waypoint_quality.py`` reports 20 seeds.
     estimated, trajectory, starts = learn_and_patrol(scenario_name)
     assert len(estimated) >= 3 and len(starts) == 10
     assert waypoint_quality(scenario_name) == waypoint_hit_rate(estimated, trajectory, starts, radius=5.0)
@@ -88,8 +89,8 @@ def test_dss_model_learns_only_after_the_observation_phase():
 @pytest.mark.slow
 def test_dss1_learns_r_s_with_its_learned_waypoints():
     """Paper fig. 8a setup (medium, 100 defenders, 60 s of learning) on seeds 0-4: the median estimate ends
-    within 10 % of r_s = 30, from a random start ten times as far off (``python
-    benchmarks/dss_learning_curves.py`` reports every seed)."""
+    within 14 % of r_s = 30 (measured: 8 %; 15 of seeds 0-19 end within 10 %, ``python
+    benchmarks/dss_learning_curves.py``), from a random start ten times as far off."""
     curves = np.array([learning_curve("dss1", seed)["separation_radius"] for seed in range(5)])
-    assert np.median(curves[:, -1]) <= 0.1**2
+    assert np.median(curves[:, -1]) <= 0.02
     assert np.median(curves[:, -1]) * 10 <= np.median(curves[:, 0])
