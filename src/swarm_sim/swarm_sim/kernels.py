@@ -12,8 +12,9 @@ Implements ARCHITECTURE.md section 5 (paper section 4, reference-facts sections 
 3. the shared waypoint index advances (cyclically) when any defender is within ``waypoint_radius`` of it.
 
 Neighbours are found with a uniform grid (a counting sort of the agents by cell), so a tick costs O(N·k) for
-k candidates nearby instead of O(N²). Every function works on a batch of B
-independent worlds, which is how DSS runs its n candidate simulations in one call (paper section 3.2.1).
+k candidates nearby instead of O(N²). ``tick_batch`` and ``simulate_defenders`` work on a batch of B
+independent worlds (``simulate_defenders`` on numba's threads), which is how DSS runs its n candidate
+simulations in one call (paper section 3.2.1).
 """
 
 from __future__ import annotations
