@@ -103,10 +103,9 @@ def medium_100_run(seed: int):
 def test_coverage_on_medium_with_100_defenders():
     """Paper figure 8b: always above 90 % of the swarm in the observed ellipses, at least 60 % in the
     predicted ones. One seed's 13-s figure varies (0.58-0.69 on seeds 0-2), so the predictions are pooled
-    over seeds 0-2. Measured: 1 s 0.92-0.94, 5 s 0.72-0.80, 13 s 0.62 pooled; the 13-s bound leaves room
-    for the chaotic effect of a different float order (another CPU's vector width)."""
+    over seeds 0-2. Measured: 1 s 0.92-0.94, 5 s 0.72-0.80, 13 s 0.62 pooled."""
     runs = [medium_100_run(seed) for seed in range(3)]
     assert min(min(observed) for observed, _, _ in runs) > 0.90
     means = {lead: float(np.mean([c for _, predicted, _ in runs for c in predicted[lead]])) for lead in runs[0][1]}
-    assert means[60] >= 0.85 and means[300] >= 0.65 and means[780] >= 0.55
+    assert means[60] >= 0.85 and means[300] >= 0.65 and means[780] >= 0.60
     assert all(model.failures_ == 0 for _, _, model in runs)
