@@ -25,6 +25,7 @@ from mcap.stream_reader import StreamReader
 
 from swarm_infiltration.recorder import METADATA_NAME
 from swarm_infiltration.render import render
+from swarm_models.dss import normalised_squared_error
 from swarm_models.has.ellipse import Ellipse, coverage
 from swarm_msgs_py.convert import EpisodeStatus, stamp_ns, unpack_ellipse_forecast, unpack_world_state
 from swarm_msgs_py.diagnostics import values_of
@@ -212,7 +213,7 @@ def dss_errors(estimates: list[Any], truth: BoidsParams) -> dict[str, Any]:
     sampled = [i for i in range(len(estimates)) if i == 0 or int(seconds[i]) > int(seconds[i - 1])]
     for name in estimates[-1].parameter_names:
         true = getattr(truth, name)
-        curve = [((v[name] - true) / true) ** 2 for v in values]
+        curve = [normalised_squared_error(v[name], true) for v in values]
         out[name] = {
             "final": values[-1][name],
             "true": true,

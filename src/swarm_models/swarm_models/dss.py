@@ -30,6 +30,11 @@ VARIANTS = {
 """Learned parameters and decay per iteration of the step rate of DSS-1 and DSS-3 (paper: 0.9 for DSS-3)."""
 
 
+def normalised_squared_error(estimate: float, truth: float) -> float:
+    """((p~ - p) / p)^2, the learning error of paper figure 8a."""
+    return ((estimate - truth) / truth) ** 2
+
+
 @dataclass
 class WaypointLearner:
     """Centroid samples every ``every`` ticks until ``observe_ticks``, then W~ = simplify(M)."""
@@ -144,8 +149,8 @@ class ParameterLearner:
 
     def iterate(self, start_pos, start_vel, end_pos, waypoints, waypoint_index) -> None:
         """One learning iteration from the state ``horizon`` ticks ago to the positions observed now."""
-        m, n = len(self.learned), self.simulations
         draws, batch = self.candidates()
+        m, n = draws.shape
         final = simulate_swarm(
             start_pos, start_vel, waypoint_index, waypoints, batch, self.horizon, self.waypoint_radius, self.horizon
         )[0]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm_models.dss import VARIANTS, DSSModel
+from swarm_models.dss import VARIANTS, DSSModel, normalised_squared_error
 from swarm_models.waypoint_quality import NO_ATTACKER_TICKS
 from swarm_sim.params import BoidsParams
 from swarm_sim.scenario import TICKS_PER_SECOND, load_scenario
@@ -16,10 +16,6 @@ from swarm_sim.world import reset, step
 
 OBSERVE_TICKS = 1000
 ITERATE_EVERY = 3
-
-
-def normalised_squared_error(estimate: float, truth: float) -> float:
-    return ((estimate - truth) / truth) ** 2
 
 
 def learning_curve(variant: str, seed: int, defenders: int = 100, seconds: int = 60) -> dict[str, np.ndarray]:
