@@ -3,6 +3,8 @@ a subscriber to /swarm/state in this process. Reports the achieved tick rate and
 final /diagnostics, and tick jitter (lateness of each tick against its absolute deadline): the p50 of the
 last 10 s, the worst p99 of any 10 s window and the largest over the whole run (from every /diagnostics
 message), next to the same node with 0 defenders (the cost of the runtime alone) measured in the same run.
+An idle witness process on every CPU (stall_witness.py) runs beside the node: overruns in a second of the run
+in which the witness also woke late are the machine's stalls, the rest are the node's own.
 
     python benchmarks/bench_simulator_node.py [--seconds 60] [--defenders 240] [--rate-hz 60]
 """
@@ -10,11 +12,14 @@ message), next to the same node with 0 defenders (the cost of the runtime alone)
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from stall_witness import Stall, start_witnesses, stop_witnesses
 
 from swarm_msgs_py.diagnostics import values_of
 from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_RELIABLE_LATEST, Context, Node, message_type, spin_once
@@ -27,13 +32,16 @@ DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
 def run(defenders: int, args: argparse.Namespace) -> dict[str, str]:
     ctx = Context(args=[], discovery=discovery_from_env())
     node = Node("bench_listener", context=ctx)
-    diags: list = []
+    diags: list = []  # (time.monotonic() of receipt, message)
     states = [0]
     node.create_subscription(
         WorldState, "/swarm/state", lambda m: states.__setitem__(0, states[0] + 1), QOS_RELIABLE_LATEST
     )
-    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, QOS_DEFAULT)
+    node.create_subscription(
+        DiagnosticArray, "/diagnostics", lambda m: diags.append((time.monotonic(), m)), QOS_DEFAULT
+    )
     exe = Path(sys.executable).parent / "swarm-sim"
+    started = time.monotonic()
     sim = subprocess.Popen(
         [
             str(exe),
@@ -50,6 +58,7 @@ def run(defenders: int, args: argparse.Namespace) -> dict[str, str]:
             "scenario:=medium",
         ]
     )
+    witnesses = start_witnesses(args.seconds * 60 / args.rate_hz + 60, 8.0)
     deadline = time.monotonic() + args.seconds * 60 / args.rate_hz + 60
     while sim.poll() is None and time.monotonic() < deadline:
         spin_once(node, timeout_sec=0.05)
@@ -57,13 +66,31 @@ def run(defenders: int, args: argparse.Namespace) -> dict[str, str]:
     for _ in range(20):
         spin_once(node, timeout_sec=0.05)
     ctx.shutdown()
-    every = [values_of(d) for d in diags]
-    every = [v for v in every if "jitter_ms_p99" in v]
+    stalls = stop_witnesses(witnesses)
+    every = [(t, values_of(d)) for t, d in diags]
+    every = [(t, v) for t, v in every if "jitter_ms_p99" in v]
+    own, stalled = own_overruns([(started, {"overruns": "0"}), *every], stalls)
+    every = [v for _, v in every]
     final = every[-1]
     final["jitter_ms_p99"] = str(max(float(v["jitter_ms_p99"]) for v in every))
     final["jitter_ms_max"] = str(max(float(v["jitter_ms_max"]) for v in every))
     final["states_received"] = str(states[0])
+    final["own_overruns"] = str(own)
+    final["machine_stalls"] = str(len(stalled))
+    final["machine_stall_ms_max"] = str(max((x.ms for x in stalled), default=0.0))
     return final
+
+
+def own_overruns(diags: list[tuple[float, dict[str, str]]], stalls: list[Stall]) -> tuple[int, list[Stall]]:
+    """Overruns counted between two /diagnostics (one per second) with no witness stall between them (with
+    0.1 s to spare for delivery), and the witness stalls during the run."""
+    own = 0
+    for (t0, v0), (t1, v1) in itertools.pairwise(diags):
+        new = int(v1["overruns"]) - int(v0["overruns"])
+        if new and not any(t0 - 0.1 <= s.end and s.start <= t1 for s in stalls):
+            own += new
+    during = [s for s in stalls if diags and diags[0][0] - 1.0 <= s.end and s.start <= diags[-1][0]]
+    return own, during
 
 
 def main() -> None:
@@ -77,14 +104,16 @@ def main() -> None:
     print(f"simulator node, {args.rate_hz:g} Hz, {args.seconds:g} s of sim time, one subscriber in another process")
     print(
         f"{'defenders':>9} | {'rate Hz':>8} | {'jitter p50 ms':>13} | {'worst 10 s p99 ms':>17} | {'max ms':>7} | "
-        f"{'overruns':>8} | {'tick cost p99 ms':>16} | {'p99 ratio':>9}"
+        f"{'overruns':>8} | {'own overruns':>12} | {'machine stalls':>14} | {'longest stall ms':>16} | "
+        f"{'tick cost p99 ms':>16} | {'p99 ratio':>9}"
     )
-    print("-" * 112)
+    print("-" * 164)
     base = float(rows[0]["jitter_ms_p99"])
     for n, v in rows.items():
         print(
             f"{n:>9} | {float(v['rate_hz_achieved']):>8.3f} | {float(v['jitter_ms_p50']):>13.3f} | "
             f"{float(v['jitter_ms_p99']):>17.3f} | {float(v['jitter_ms_max']):>7.3f} | {v['overruns']:>8} | "
+            f"{v['own_overruns']:>12} | {v['machine_stalls']:>14} | {float(v['machine_stall_ms_max']):>16.1f} | "
             f"{float(v['tick_cost_ms_p99']):>16.3f} | {float(v['jitter_ms_p99']) / base:>8.2f}x"
         )
 
