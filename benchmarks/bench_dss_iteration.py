@@ -1,6 +1,7 @@
-"""One DSS learning iteration (n = 20 simulations of e = 20 ticks per learned parameter, batched in one kernel
-call) at 60, 120 and 240 defenders for DSS-1 and DSS-3, against running the same candidate simulations one
-after another in the same run; on one thread and on every core (numba threads over the batch's worlds).
+"""One DSS learning iteration (``DSSModel.iterate``: the drive target's four simulations, then n = 20 simulations
+of e = 20 ticks per learned parameter, each set batched in one kernel call) at 60, 120 and 240 defenders for
+DSS-1 and DSS-3 with learned waypoints, against running the same simulations one after another in the same
+run; on one thread and on every core (numba threads over the batch's worlds).
 
     python benchmarks/bench_dss_iteration.py [--iterations 30]
 """
@@ -14,34 +15,33 @@ import numba
 import numpy as np
 from timing import median_ms
 
-from swarm_models.dss import VARIANTS, ParameterLearner
+from swarm_models.dss import VARIANTS, DSSModel
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, simulate_swarm, step
 
 
-def measure(scenario, learned: tuple[str, ...], decay: float, n: int, iterations: int, threads: int):
-    """Median ms of one batched iteration and of the same kind of candidate batch simulated one by one."""
+def measure(scenario, variant: str, n: int, iterations: int, threads: int):
+    """Median ms of one batched iteration and of the same simulations run one by one."""
     world = reset(scenario, n, np.random.default_rng(n), 0.0)
-    history = {}
+    model = DSSModel(variant)
     for _ in range(1100):
-        history[world.tick] = world
         world = step(world, np.zeros(2), scenario, 10**9)
-    learner = ParameterLearner(learned, np.random.default_rng(0), decay)
-    old = history[world.tick - 20]
-    wps = scenario.waypoint_array
-
-    def batched():
-        learner.iterate(old.defender_pos, old.defender_vel, world.defender_pos, wps, old.waypoint_index)
+        model.observe(world.tick, world.defender_pos, world.defender_vel)
+    model.iterate()
+    _, pos, vel = model.states_[-1 - model.horizon]
+    horizon = model.horizon
 
     def one_by_one():
-        _, batch = learner.candidates()
+        anchor = model.waypoints.waypoints_[model.waypoints.current(pos, vel)]
+        params = model.learner.params().as_array()
+        for point in model.target.candidates(anchor):
+            simulate_swarm(pos, vel, 0, point[None], params, horizon, 0.0, horizon)
+        _, batch = model.learner.candidates()
         for p in batch:
-            simulate_swarm(
-                old.defender_pos, old.defender_vel, old.waypoint_index, wps, p, learner.horizon, every=learner.horizon
-            )
+            simulate_swarm(pos, vel, 0, model.target.point_[None], p, horizon, every=horizon)
 
     numba.set_num_threads(threads)
-    return median_ms(batched, iterations), median_ms(one_by_one, iterations)
+    return median_ms(model.iterate, iterations), median_ms(one_by_one, iterations)
 
 
 def main() -> None:
@@ -56,10 +56,10 @@ def main() -> None:
         f"{'one-by-one p50 ms':>17} | ratio"
     )
     print("-" * 80)
-    for variant, (learned, decay) in VARIANTS.items():
+    for variant in VARIANTS:
         for n in (60, 120, 240):
             for threads in sorted({1, cores}):
-                batched, single = measure(scenario, learned, decay, n, args.iterations, threads)
+                batched, single = measure(scenario, variant, n, args.iterations, threads)
                 print(
                     f"{variant:>7} | {n:>9} | {threads:>7} | {batched:>16.1f} | {single:>17.1f} | "
                     f"{single / batched:>4.1f}x"

@@ -6,12 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm_models.dss import RANGES, DSSModel, ParameterLearner
+from swarm_models.dss import RANGES, DriveTarget, DSSModel, ParameterLearner, WaypointLearner
 from swarm_models.learning_curve import learning_curve
 from swarm_models.waypoint_quality import learn_and_patrol, waypoint_quality
 from swarm_models.waypoints import current_waypoint, simplify, waypoint_hit_rate
+from swarm_sim.params import BoidsParams
 from swarm_sim.scenario import load_scenario
-from swarm_sim.world import reset, step
+from swarm_sim.world import reset, simulate_swarm, step
 
 
 def test_simplify_drops_nearly_collinear_middle_points_only():
@@ -96,7 +97,48 @@ def test_dss_model_learns_only_after_the_observation_phase():
 @pytest.mark.parametrize("seed", [0, 4, 7])
 def test_dss1_learns_r_s_with_its_learned_waypoints(seed):
     """Paper fig. 8a setup: medium, 100 defenders, 60 s of learning after the observation phase (an iteration
-    every 3 ticks). Measured on seeds 0-9: within 10 % of r_s = 30 on 7 of 10 (``python
-    benchmarks/dss_learning_curves.py``)."""
+    every 3 ticks). Measured on seeds 0-9: within 10 % of r_s = 30 on 10 of 10 (``python
+    benchmarks/dss_learning_curves.py``), within 5 % on each of seeds 0-19."""
     nse = learning_curve("dss1", seed)["separation_radius"][-1]
     assert nse <= 0.1**2  # ((r~ - 30) / 30)^2: within 10 %
+
+
+@pytest.mark.slow
+def test_dss3_learns_all_three_radii_with_its_learned_waypoints():
+    """The same for DSS-3. Measured on seeds 0-9: r_s and r_c within 10 % on 10 of 10, r_a on 8 of 10 (it ends
+    5-12 % above 70)."""
+    curve = learning_curve("dss3", 0)
+    assert curve["separation_radius"][-1] <= 0.1**2
+    assert curve["cohesion_radius"][-1] <= 0.1**2
+    assert curve["alignment_radius"][-1] <= 0.15**2
+
+
+def test_drive_target_walks_to_the_waypoint_the_swarm_steers_to():
+    """From W~'s current waypoint (the anchor) the drive target moves towards the true waypoint, and
+    simulations steering to it follow the observed swarm more closely than those steering to the anchor."""
+    scenario = load_scenario("medium")
+    world = reset(scenario, 100, np.random.default_rng(100), 0.0)
+    waypoints, target, history, rows = WaypointLearner(), DriveTarget(), {}, []
+    truth = BoidsParams()
+    for _ in range(1000 + 600):
+        history[world.tick] = world
+        world = step(world, np.zeros(2), scenario, 10**9)
+        waypoints.observe(world.defender_pos, world.tick)
+        if world.tick > 1000 and world.tick % 3 == 0:
+            old = history[world.tick - 20]
+            anchor = waypoints.waypoints_[waypoints.current(old.defender_pos, old.defender_vel)]
+            point = target.refine(old.defender_pos, old.defender_vel, world.defender_pos, anchor, truth, 20)
+            steering = scenario.waypoint_array[old.waypoint_index]
+            errors = [
+                np.linalg.norm(
+                    simulate_swarm(old.defender_pos, old.defender_vel, 0, p[None], truth.as_array(), 20, 0.0, 20)[0][0]
+                    - world.defender_pos,
+                    axis=1,
+                ).mean()
+                for p in (point, anchor)
+            ]
+            rows.append((np.linalg.norm(point - steering), np.linalg.norm(anchor - steering), *errors))
+    point_distance, anchor_distance, point_error, anchor_error = np.array(rows).T
+    assert np.median(point_distance) < 0.5 * np.median(anchor_distance)  # measured: 20 px against 81 px
+    assert point_error.mean() < 0.6 * anchor_error.mean()  # measured: 1.6 px against 4.2 px
+    assert target.error_ == pytest.approx(point_error[-1])

@@ -2,10 +2,15 @@
 
 Each iteration, for each learned parameter p^i, n parameter vectors are drawn with p^i uniform in its range
 and the others at their current estimates; each is simulated for e ticks from the state observed e ticks
-ago (with the estimated waypoints and current waypoint) and compared, defender by defender, with the
-positions observed now (Euclidean error). Per defender, a quadratic is fitted to (p^i value, error) and
-x~ - α·f'(x~) is that defender's new estimate; the new estimate is their mean, clamped to the range.
-All n·m simulations of an iteration run as one batch of the world kernel.
+ago and compared, defender by defender, with the positions observed now (Euclidean error). Per defender, a
+quadratic is fitted to (p^i value, error) near the best draw; its vertex is that defender's target and the
+estimate steps towards the defenders' mean target, clamped to the range. All n·m simulations of an iteration
+run as one batch of the world kernel.
+
+The simulations steer to a drive target (:class:`DriveTarget`): the paper's current waypoint of W~ (3.2.2),
+refined each iteration to the point that best predicts the observed swarm. W~ follows the centroid's rounded
+path, not the corners the defenders steer to, and simulations steering to a W~ point drift from the observed
+swarm by more than r_s changes them, which biased the learned r_s upwards.
 """
 
 from __future__ import annotations
@@ -23,11 +28,16 @@ RANGES = {"separation_radius": (20.0, 60.0), "alignment_radius": (50.0, 90.0), "
 """Parameter ranges of paper section 4.2.2, in pixels."""
 RELAXATION = 0.25
 """Share of the way from the estimate to this iteration's fitted minimum that one iteration moves."""
+AXES = np.array([[1.0, 0.0], [0.0, 1.0]])
+"""The axes along which the drive target is tried, one per iteration in turn."""
 VARIANTS = {
-    "dss1": (("separation_radius",), 1.0),
-    "dss3": (("separation_radius", "alignment_radius", "cohesion_radius"), 0.9),
+    "dss1": (("separation_radius",), 1.0, False),
+    "dss3": (("separation_radius", "alignment_radius", "cohesion_radius"), 0.9, True),
 }
-"""Learned parameters and decay per iteration of the step rate of DSS-1 and DSS-3 (paper: 0.9 for DSS-3)."""
+"""Learned parameters, decay per iteration of the step rate (paper: 0.9 for DSS-3) and whether parameters are
+learned only from the windows that the drive target explains at least as well as usual (:class:`DSSModel`)."""
+WINDOWS_REMEMBERED = 60
+"""How many recent windows' drive-target errors the usual error (their median) is taken over."""
 
 
 def normalised_squared_error(estimate: float, truth: float) -> float:
@@ -86,7 +96,8 @@ class ParameterLearner:
     simulations: int = 20
     fixed: BoidsParams = field(default_factory=BoidsParams)
     waypoint_radius: float = 5.0
-    local_draws: int = 7
+    local_draws: int = 3
+    max_pull: float = 2.0
     min_rate: float = 0.05
     estimate_: dict[str, float] = field(default_factory=dict)
     rates_: dict[str, float] = field(default_factory=dict)
@@ -107,9 +118,12 @@ class ParameterLearner:
 
         The error of a defender against r_s is V-shaped with a sharp minimum at the true value and a plateau
         elsewhere, so one quadratic over the whole range (the paper's fit) has its vertex near the middle of
-        the range, wherever the truth is. Our fit is local: per defender, a quadratic through the draws
-        nearest the best draw of this iteration; its vertex (clipped to those draws) is that defender's
-        target, and the estimate relaxes towards the defenders' mean target at rate ``relaxation``.
+        the range, wherever the truth is. Our fit is local: per defender, the quadratic through the
+        ``local_draws`` draws nearest the best draw of this iteration; its vertex (clipped to those draws) is
+        that defender's target. The V is steeper below the truth than above it, so the targets scatter
+        further above it: the estimate steps ``rate`` of the way to the defenders' mean target, but pulled by
+        at most ``max_pull`` (in the parameter's units), which makes it settle on the median target rather
+        than the mean (measured on medium, 100 defenders, 20 seeds: +1.4 % from r_s instead of +9 %).
         """
         best = x[np.argmin(errors.mean(axis=1))]
         near = np.argsort(np.abs(x - best))[: self.local_draws]
@@ -120,7 +134,7 @@ class ParameterLearner:
         vertex = np.where(convex, -coef[1] / np.where(convex, 2.0 * coef[2], 1.0), best)
         target = float(np.clip(vertex, xs.min(), xs.max()).mean())
         current = self.estimate_[name]
-        step = self.rates_[name] * (target - current)
+        step = self.rates_[name] * float(np.clip(target - current, -self.max_pull, self.max_pull))
         self.rates_[name] = max(self.rates_[name] * self.decay, self.min_rate)
         low, high = RANGES[name]
         return float(np.clip(current + step, low, high))
@@ -148,7 +162,8 @@ class ParameterLearner:
         return draws, batch
 
     def iterate(self, start_pos, start_vel, end_pos, waypoints, waypoint_index) -> None:
-        """One learning iteration from the state ``horizon`` ticks ago to the positions observed now."""
+        """One learning iteration from the state ``horizon`` ticks ago to the positions observed now, the
+        simulated defenders steering to ``waypoints`` from ``waypoint_index`` on."""
         draws, batch = self.candidates()
         m, n = draws.shape
         final = simulate_swarm(
@@ -162,6 +177,55 @@ class ParameterLearner:
 
 
 @dataclass
+class DriveTarget:
+    """The point the swarm steers to now, for the learner's simulations.
+
+    It starts at the paper's current waypoint of W~ (the anchor, 3.2.2). Each iteration it moves to whichever
+    of itself, the two points a step away from it along one axis (x and y in turn) and the anchor best
+    predicts the observed positions (e ticks simulated with the current parameter estimates, one batch of four
+    worlds); the step grows by half after a move and halves after none, within ``step_px``. So it walks to
+    the corner the defenders steer to, and jumps with the anchor when they turn to their next waypoint.
+    Measured on medium, 100 defenders, true parameters (tests/test_dss.py): over 200 iterations the target
+    lies a median 20 px from the true waypoint, the anchor 81 px; simulations steering to them end 1.6 and
+    4.2 px per defender from the observed swarm after 20 ticks.
+    """
+
+    step_px: tuple[float, float] = (2.5, 80.0)
+    point_: np.ndarray | None = None
+    error_: float = float("nan")
+    step_: float = 20.0
+    refinements_: int = 0
+
+    def candidates(self, anchor: np.ndarray) -> np.ndarray:
+        """(4, 2): the target, its two neighbours along this refinement's axis and the anchor."""
+        centre = anchor if self.point_ is None else self.point_
+        axis = self.step_ * AXES[self.refinements_ % len(AXES)]
+        return np.vstack([centre, centre + axis, centre - axis, anchor])
+
+    def refine(
+        self,
+        start_pos: np.ndarray,
+        start_vel: np.ndarray,
+        end_pos: np.ndarray,
+        anchor: np.ndarray,
+        params: BoidsParams,
+        horizon: int,
+    ) -> np.ndarray:
+        """Move to the candidate whose simulation from the start state ends nearest ``end_pos``; return it."""
+        points = self.candidates(anchor)
+        batch = np.tile(params.as_array(), (len(points), 1))
+        # world b steers to points[b]; a radius of 0 keeps it there (the index never advances)
+        final = simulate_swarm(start_pos, start_vel, np.arange(len(points)), points, batch, horizon, 0.0, horizon)[0]
+        errors = np.linalg.norm(final - end_pos[None], axis=2).mean(axis=1)
+        best = int(np.argmin(errors))
+        self.point_, self.error_ = points[best], float(errors[best])
+        low, high = self.step_px
+        self.step_ = float(np.clip(self.step_ * (0.5 if best == 0 else 1.5), low, high))
+        self.refinements_ += 1
+        return self.point_
+
+
+@dataclass
 class DSSModel:
     """DSS learner: ``observe`` every state; after the observation phase, ``iterate`` learns parameters."""
 
@@ -172,17 +236,22 @@ class DSSModel:
     simulations: int = 20
     waypoints: WaypointLearner = field(init=False)
     learner: ParameterLearner = field(init=False)
+    target: DriveTarget = field(init=False)
+    selective: bool = field(init=False)
     states_: deque = field(init=False)
+    window_errors_: deque = field(init=False)
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f"DSS variant {self.variant!r} is invalid: expected one of {', '.join(VARIANTS)}")
-        learned, decay = VARIANTS[self.variant]
+        learned, decay, self.selective = VARIANTS[self.variant]
         self.waypoints = WaypointLearner(self.observe_ticks)
         self.learner = ParameterLearner(
             learned, np.random.default_rng(self.seed), decay, self.horizon, self.simulations
         )
+        self.target = DriveTarget()
         self.states_ = deque(maxlen=4 * self.horizon)
+        self.window_errors_ = deque(maxlen=WINDOWS_REMEMBERED)
 
     def observe(self, tick: int, positions: np.ndarray, velocities: np.ndarray) -> None:
         if len(positions) == 0:
@@ -195,7 +264,15 @@ class DSSModel:
         return self.waypoints.waypoints_ is not None and len(self.waypoints.waypoints_) >= 1
 
     def iterate(self) -> bool:
-        """One parameter-learning iteration on the newest state; False when there is nothing to learn from."""
+        """One learning iteration on the newest state: refine the drive target, then learn the parameters
+        with simulations that steer to it; False when there is nothing to learn from.
+
+        A window in which the swarm turns to its next waypoint is one that a single drive target cannot
+        explain. r_s and r_c change the simulated positions by a few pixels and are learned from every window;
+        r_a changes them by 0.1-0.3 px in e = 20 ticks, less than those windows' model error, and pulled the
+        estimate 16-20 % above the truth. So a ``selective`` variant (DSS-3) learns only from the windows
+        whose drive-target error is at most the median of the last ``WINDOWS_REMEMBERED``.
+        """
         if not self.ready() or not self.states_:
             return False
         tick, end_pos, _ = self.states_[-1]
@@ -203,8 +280,12 @@ class DSSModel:
         if start is None or len(end_pos) == 0:
             return False
         _, pos, vel = start
-        index = self.waypoints.current(pos, vel)
-        self.learner.iterate(pos, vel, end_pos, self.waypoints.waypoints_, index)
+        anchor = self.waypoints.waypoints_[self.waypoints.current(pos, vel)]
+        target = self.target.refine(pos, vel, end_pos, anchor, self.learner.params(), self.horizon)
+        self.window_errors_.append(self.target.error_)
+        if self.selective and self.target.error_ > np.median(self.window_errors_):
+            return True
+        self.learner.iterate(pos, vel, end_pos, target[None], 0)
         return True
 
     def current_waypoint(self) -> int:
