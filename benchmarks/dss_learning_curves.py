@@ -35,7 +35,7 @@ def main() -> None:
     print(f"{'variant':>7} | {'parameter':>17} | {header} | within 10 % | final NSE per seed")
     print("-" * (48 + 10 * len(REPORT_SECONDS) + 12 * args.seeds))
     for variant in args.variants:
-        for name in VARIANTS[variant][0]:
+        for name in VARIANTS[variant].learned:
             errors = np.stack([curves[variant, seed][name] for seed in range(args.seeds)])
             medians = " | ".join(f"{np.median(errors[:, s]):>7.4f}" for s in REPORT_SECONDS)
             final = errors[:, -1]

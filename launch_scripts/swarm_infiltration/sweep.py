@@ -44,7 +44,7 @@ RESULTS_FILE = "results.csv"
 SWEEP_LOG = "sweeps.jsonl"
 DOMAIN_IDS = range(101, 233)
 """Domains a sweep may claim: above those of the tests (1-100), below Cyclone DDS's port-mapping limit (232)."""
-LEARNED = tuple(dict.fromkeys(name for learned, _ in VARIANTS.values() for name in learned))
+LEARNED = tuple(dict.fromkeys(name for variant in VARIANTS.values() for name in variant.learned))
 """Every parameter a DSS variant learns (r_s, r_a, r_c)."""
 COLUMNS = [
     "key",

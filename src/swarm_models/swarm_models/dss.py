@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,12 +31,22 @@ RELAXATION = 0.25
 """Share of the way from the estimate to this iteration's fitted minimum that one iteration moves."""
 AXES = np.array([[1.0, 0.0], [0.0, 1.0]])
 """The axes along which the drive target is tried, one per iteration in turn."""
+
+
+class Variant(NamedTuple):
+    """A DSS variant: its learned parameters, the decay per iteration of their step rate (paper: 0.9 for
+    DSS-3), and whether it learns only from the windows that the drive target explains at least as well as
+    usual (:meth:`DSSModel.iterate`)."""
+
+    learned: tuple[str, ...]
+    decay: float
+    selective: bool
+
+
 VARIANTS = {
-    "dss1": (("separation_radius",), 1.0, False),
-    "dss3": (("separation_radius", "alignment_radius", "cohesion_radius"), 0.9, True),
+    "dss1": Variant(("separation_radius",), 1.0, selective=False),
+    "dss3": Variant(("separation_radius", "alignment_radius", "cohesion_radius"), 0.9, selective=True),
 }
-"""Learned parameters, decay per iteration of the step rate (paper: 0.9 for DSS-3) and whether parameters are
-learned only from the windows that the drive target explains at least as well as usual (:class:`DSSModel`)."""
 WINDOWS_REMEMBERED = 60
 """How many recent windows' drive-target errors the usual error (their median) is taken over."""
 

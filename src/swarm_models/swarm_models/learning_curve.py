@@ -24,7 +24,7 @@ def learning_curve(variant: str, seed: int, defenders: int = 100, seconds: int =
     truth = BoidsParams().as_dict()
     world = reset(scenario, defenders, np.random.default_rng(100 + seed), 0.0)
     model = DSSModel(variant, seed=seed, observe_ticks=OBSERVE_TICKS)
-    learned = VARIANTS[variant][0]
+    learned = VARIANTS[variant].learned
     curve = {name: [normalised_squared_error(model.learner.estimate_[name], truth[name])] for name in learned}
     for _ in range(OBSERVE_TICKS + seconds * TICKS_PER_SECOND):
         world = step(world, np.zeros(2), scenario, NO_ATTACKER_TICKS)
