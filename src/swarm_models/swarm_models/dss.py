@@ -81,8 +81,9 @@ class WaypointLearner:
 
         W~ is the centroid's path sampled every 10 ticks, so its points are about 20 px apart and the
         paper's estimate lies just ahead of the centroid: simulated defenders at the swarm's front would be
-        pulled backwards. The true waypoints lie far ahead; looking ahead along the path corrects the pull
-        (it is what lets parameter learning find r_s with learned waypoints).
+        pulled backwards. The true waypoints lie far ahead; looking ahead along the path corrects the pull.
+        This index is what the model publishes (the planner's rollouts steer along W~ from it) and where the
+        learner's :class:`DriveTarget` starts.
         """
         index = current_waypoint(self.waypoints_, positions.mean(axis=0), velocities.mean(axis=0))
         steps = np.linalg.norm(np.roll(self.waypoints_, -1, axis=0) - self.waypoints_, axis=1)
