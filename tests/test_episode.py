@@ -279,6 +279,7 @@ def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path):
     summary = json.loads(proc.stdout)
     assert int(summary["model"]["iteration"]) > 10
     assert 20.0 <= float(summary["model"]["estimate.separation_radius"]) <= 60.0
+    assert 0.0 <= float(summary["model"]["drive_target_error_px"]) < 100.0  # px per defender after e ticks
     estimates = [m for _, m in read_recording(str(record)).decoded("/swarm_model/estimate")]
     assert estimates and list(estimates[-1].parameter_names) == ["separation_radius"]
     assert len(estimates[-1].waypoint_x) >= 3 and 0 <= estimates[-1].current_waypoint < len(estimates[-1].waypoint_x)

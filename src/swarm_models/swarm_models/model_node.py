@@ -4,7 +4,7 @@
 series (paper 3.1); ``model:=dss1`` / ``dss3`` publishes /swarm_model/estimate (SwarmEstimate) after every
 learning iteration (paper 3.2). Each cycle starts from the newest state; all states are kept in a deep
 reader queue, so the learners never miss one while a cycle runs. Cycle times, fit failures and order
-switches go to /diagnostics.
+switches (HAS), the estimates and the drive target's error (DSS) go to /diagnostics.
 """
 
 from __future__ import annotations
@@ -174,6 +174,7 @@ class ModelNode(Node):
             values.update(
                 iteration=self.dss.learner.iteration_,
                 fit_error=self.dss.learner.error_,
+                drive_target_error_px=self.dss.target.error_,
                 **{f"estimate.{k}": v for k, v in self.dss.learner.estimate_.items()},
             )
         level = WARN if self.dropped or values.get("fit_failures", 0) else OK
