@@ -58,8 +58,9 @@ def run(defenders: int, args: argparse.Namespace) -> dict[str, str]:
             "scenario:=medium",
         ]
     )
-    witnesses = start_witnesses(args.seconds * 60 / args.rate_hz + 60, 8.0)
-    deadline = time.monotonic() + args.seconds * 60 / args.rate_hz + 60
+    wall_s = args.seconds * 60 / args.rate_hz + 60  # the run, with a minute to spare for start-up and linger
+    witnesses = start_witnesses(wall_s, 8.0)
+    deadline = time.monotonic() + wall_s
     while sim.poll() is None and time.monotonic() < deadline:
         spin_once(node, timeout_sec=0.05)
     sim.wait(timeout=10)

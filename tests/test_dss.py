@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm_models.dss import RANGES, DriveTarget, DSSModel, ParameterLearner, WaypointLearner
+from swarm_models.dss import RANGES, DriveTarget, DSSModel, ParameterLearner, WaypointLearner, final_errors
 from swarm_models.learning_curve import learning_curve
 from swarm_models.waypoint_quality import learn_and_patrol, waypoint_quality
 from swarm_models.waypoints import current_waypoint, simplify, waypoint_hit_rate
 from swarm_sim.params import BoidsParams
 from swarm_sim.scenario import load_scenario
-from swarm_sim.world import reset, simulate_swarm, step
+from swarm_sim.world import reset, step
 
 
 def test_simplify_drops_nearly_collinear_middle_points_only():
@@ -129,14 +129,16 @@ def test_drive_target_walks_to_the_waypoint_the_swarm_steers_to():
             anchor = waypoints.waypoints_[waypoints.current(old.defender_pos, old.defender_vel)]
             point = target.refine(old.defender_pos, old.defender_vel, world.defender_pos, anchor, truth, 20)
             steering = scenario.waypoint_array[old.waypoint_index]
-            errors = [
-                np.linalg.norm(
-                    simulate_swarm(old.defender_pos, old.defender_vel, 0, p[None], truth.as_array(), 20, 0.0, 20)[0][0]
-                    - world.defender_pos,
-                    axis=1,
-                ).mean()
-                for p in (point, anchor)
-            ]
+            errors = final_errors(
+                old.defender_pos,
+                old.defender_vel,
+                [0, 1],
+                np.array([point, anchor]),
+                np.tile(truth.as_array(), (2, 1)),  # world 0 steers to the target, world 1 to the anchor
+                20,
+                0.0,
+                world.defender_pos,
+            ).mean(axis=1)
             rows.append((np.linalg.norm(point - steering), np.linalg.norm(anchor - steering), *errors))
     point_distance, anchor_distance, point_error, anchor_error = np.array(rows).T
     assert np.median(point_distance) < 0.5 * np.median(anchor_distance)  # measured: 20 px against 81 px

@@ -56,6 +56,15 @@ def normalised_squared_error(estimate: float, truth: float) -> float:
     return ((estimate - truth) / truth) ** 2
 
 
+def final_errors(
+    start_pos, start_vel, waypoint_index, waypoints, batch, horizon, waypoint_radius, end_pos
+) -> np.ndarray:
+    """(B, defenders): each defender's distance, after ``horizon`` simulated ticks of each of the B parameter
+    vectors in ``batch``, from its observed position ``end_pos``."""
+    final = simulate_swarm(start_pos, start_vel, waypoint_index, waypoints, batch, horizon, waypoint_radius, horizon)
+    return np.linalg.norm(final[0] - end_pos[None], axis=2)
+
+
 @dataclass
 class WaypointLearner:
     """Centroid samples every ``every`` ticks until ``observe_ticks``, then W~ = simplify(M)."""
@@ -178,10 +187,9 @@ class ParameterLearner:
         simulated defenders steering to ``waypoints`` from ``waypoint_index`` on."""
         draws, batch = self.candidates()
         m, n = draws.shape
-        final = simulate_swarm(
-            start_pos, start_vel, waypoint_index, waypoints, batch, self.horizon, self.waypoint_radius, self.horizon
-        )[0]
-        errors = np.linalg.norm(final - end_pos[None], axis=2).reshape(m, n, -1)  # (m, n, defenders)
+        errors = final_errors(
+            start_pos, start_vel, waypoint_index, waypoints, batch, self.horizon, self.waypoint_radius, end_pos
+        ).reshape(m, n, -1)  # (m, n, defenders)
         for i, name in enumerate(self.learned):
             self.estimate_[name] = self._update(name, draws[i], errors[i])
         self.error_ = float(errors.mean())
@@ -195,14 +203,14 @@ class DriveTarget:
     It starts at the paper's current waypoint of W~ (the anchor, 3.2.2). Each iteration it moves to whichever
     of itself, the two points a step away from it along one axis (x and y in turn) and the anchor best
     predicts the observed positions (e ticks simulated with the current parameter estimates, one batch of four
-    worlds); the step grows by half after a move and halves after none, within ``step_px``. So it walks to
+    worlds); the step grows by half after a move and halves after none, within ``step_bounds_px``. So it walks to
     the corner the defenders steer to, and jumps with the anchor when they turn to their next waypoint.
     Measured on medium, 100 defenders, true parameters (tests/test_dss.py): over 200 iterations the target
     lies a median 20 px from the true waypoint, the anchor 81 px; simulations steering to them end 1.6 and
     4.2 px per defender from the observed swarm after 20 ticks.
     """
 
-    step_px: tuple[float, float] = (2.5, 80.0)
+    step_bounds_px: tuple[float, float] = (2.5, 80.0)
     point_: np.ndarray | None = None
     error_: float = float("nan")
     step_: float = 20.0
@@ -227,11 +235,11 @@ class DriveTarget:
         points = self.candidates(anchor)
         batch = np.tile(params.as_array(), (len(points), 1))
         # world b steers to points[b]; a radius of 0 keeps it there (the index never advances)
-        final = simulate_swarm(start_pos, start_vel, np.arange(len(points)), points, batch, horizon, 0.0, horizon)[0]
-        errors = np.linalg.norm(final - end_pos[None], axis=2).mean(axis=1)
+        errors = final_errors(start_pos, start_vel, np.arange(len(points)), points, batch, horizon, 0.0, end_pos)
+        errors = errors.mean(axis=1)
         best = int(np.argmin(errors))
         self.point_, self.error_ = points[best], float(errors[best])
-        low, high = self.step_px
+        low, high = self.step_bounds_px
         self.step_ = float(np.clip(self.step_ * (0.5 if best == 0 else 1.5), low, high))
         self.refinements_ += 1
         return self.point_
@@ -249,17 +257,16 @@ class DSSModel:
     waypoints: WaypointLearner = field(init=False)
     learner: ParameterLearner = field(init=False)
     target: DriveTarget = field(init=False)
-    selective: bool = field(init=False)
     states_: deque = field(init=False)
     window_errors_: deque = field(init=False)
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f"DSS variant {self.variant!r} is invalid: expected one of {', '.join(VARIANTS)}")
-        learned, decay, self.selective = VARIANTS[self.variant]
+        variant = VARIANTS[self.variant]
         self.waypoints = WaypointLearner(self.observe_ticks)
         self.learner = ParameterLearner(
-            learned, np.random.default_rng(self.seed), decay, self.horizon, self.simulations
+            variant.learned, np.random.default_rng(self.seed), variant.decay, self.horizon, self.simulations
         )
         self.target = DriveTarget()
         self.states_ = deque(maxlen=4 * self.horizon)
@@ -282,7 +289,7 @@ class DSSModel:
         A window in which the swarm turns to its next waypoint is one that a single drive target cannot
         explain. r_s and r_c change the simulated positions by a few pixels and are learned from every window;
         r_a changes them by 0.1-0.3 px in e = 20 ticks, less than those windows' model error, and pulled the
-        estimate 16-20 % above the truth. So a ``selective`` variant (DSS-3) learns only from the windows
+        estimate 16-20 % above the truth. So a selective variant (DSS-3) learns only from the windows
         whose drive-target error is at most the median of the last ``WINDOWS_REMEMBERED``.
         """
         if not self.ready() or not self.states_:
@@ -295,7 +302,7 @@ class DSSModel:
         anchor = self.waypoints.waypoints_[self.waypoints.current(pos, vel)]
         target = self.target.refine(pos, vel, end_pos, anchor, self.learner.params(), self.horizon)
         self.window_errors_.append(self.target.error_)
-        if self.selective and self.target.error_ > np.median(self.window_errors_):
+        if VARIANTS[self.variant].selective and self.target.error_ > np.median(self.window_errors_):
             return True
         self.learner.iterate(pos, vel, end_pos, target[None], 0)
         return True
