@@ -1,7 +1,8 @@
-"""One DSS learning iteration (``DSSModel.iterate``: the drive target's four simulations, then n = 20 simulations
-of e = 20 ticks per learned parameter, each set batched in one kernel call) at 60, 120 and 240 defenders for
-DSS-1 and DSS-3 with learned waypoints, against running the same simulations one after another in the same
-run; on one thread and on every core (numba threads over the batch's worlds).
+"""One DSS learning iteration (``DSSModel.iterate``: n = 20 simulations of e = 20 ticks per learned parameter,
+batched in one kernel call, after the drive target's four simulations when DSS keeps to the paper's W~) at 60,
+120 and 240 defenders for DSS-1 and DSS-3, with inferred and with centroid (W~) waypoints, against running the
+same simulations one after another in the same run; on one thread and on every core (numba threads over the
+batch's worlds).
 
     python benchmarks/bench_dss_iteration.py [--iterations 30]
 """
@@ -9,6 +10,7 @@ run; on one thread and on every core (numba threads over the batch's worlds).
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 
 import numba
@@ -20,18 +22,23 @@ from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, simulate_swarm, step
 
 
-def measure(scenario, variant: str, n: int, iterations: int, threads: int):
+def measure(scenario, variant: str, n: int, iterations: int, threads: int, inferred: bool):
     """Median ms of one batched iteration and of the same simulations run one by one."""
     world = reset(scenario, n, np.random.default_rng(n), 0.0)
-    model = DSSModel(variant)
+    model = DSSModel(variant, infer_waypoints=inferred)
     for _ in range(1100):
         world = step(world, np.zeros(2), scenario, 10**9)
         model.observe(world.tick, world.defender_pos, world.defender_vel)
     model.iterate()
-    _, pos, vel = model.states_[-1 - model.horizon]
+    start_tick, pos, vel = model.states_[-1 - model.horizon]
     horizon = model.horizon
 
     def one_by_one():
+        if inferred:
+            index = model.tracker.index_at(start_tick)
+            for p in model.learner.candidates()[1]:
+                simulate_swarm(pos, vel, index, model.tracker.waypoints, p, horizon, every=horizon)
+            return
         anchor = model.waypoints.waypoints_[model.waypoints.current(pos, vel)]
         params = model.learner.params().as_array()
         for point in model.target.candidates(anchor):
@@ -52,18 +59,18 @@ def main() -> None:
     cores = numba.config.NUMBA_NUM_THREADS
     print(f"numba threads available: {cores} (os.cpu_count() = {os.cpu_count()})")
     print(
-        f"{'variant':>7} | {'defenders':>9} | {'threads':>7} | {'iteration p50 ms':>16} | "
+        f"{'waypoints':>9} | {'variant':>7} | {'defenders':>9} | {'threads':>7} | {'iteration p50 ms':>16} | "
         f"{'one-by-one p50 ms':>17} | ratio"
     )
-    print("-" * 80)
-    for variant in VARIANTS:
-        for n in (60, 120, 240):
-            for threads in sorted({1, cores}):
-                batched, single = measure(scenario, variant, n, args.iterations, threads)
-                print(
-                    f"{variant:>7} | {n:>9} | {threads:>7} | {batched:>16.1f} | {single:>17.1f} | "
-                    f"{single / batched:>4.1f}x"
-                )
+    print("-" * 92)
+    for waypoints, variant, n, threads in itertools.product(
+        ("inferred", "centroid"), VARIANTS, (60, 120, 240), sorted({1, cores})
+    ):
+        batched, single = measure(scenario, variant, n, args.iterations, threads, waypoints == "inferred")
+        print(
+            f"{waypoints:>9} | {variant:>7} | {n:>9} | {threads:>7} | {batched:>16.1f} | {single:>17.1f} | "
+            f"{single / batched:>4.1f}x"
+        )
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """Waypoint quality (paper 4.2.1): with 41 defenders patrolling their true waypoints for 10 full laps, the
-share of DSS's estimated waypoints that some defender passes within 5 px of, per scenario and seed.
+share of DSS's estimated waypoints that some defender passes within 5 px of (the radius at which the swarm
+counts a waypoint reached), per scenario and seed; for the paper's W~ and for our inferred waypoints.
 
-    python benchmarks/waypoint_quality.py [--seeds 20]
+    python benchmarks/waypoint_quality.py [--seeds 20] [--methods centroid inferred]
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import argparse
 
 import numpy as np
 
-from swarm_models.waypoint_quality import waypoint_quality
+from swarm_models.waypoint_quality import METHODS, waypoint_quality
 
 PAPER = {"easy": 0.98, "medium": 0.89, "hard": 0.47}
 
@@ -18,15 +19,17 @@ PAPER = {"easy": 0.98, "medium": 0.89, "hard": 0.47}
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
     args = parser.parse_args()
-    print(f"{'scenario':>8} | {'paper':>6} | {'ours, mean':>10} | {'min':>6} | {'max':>6} | seeds")
-    print(f"{'-' * 8}-+-{'-' * 6}-+-{'-' * 10}-+-{'-' * 6}-+-{'-' * 6}-+------")
-    for name, paper in PAPER.items():
-        rates = np.array([waypoint_quality(name, seed=seed) for seed in range(args.seeds)])
-        print(
-            f"{name:>8} | {paper:>6.0%} | {rates.mean():>10.1%} | {rates.min():>6.1%} | {rates.max():>6.1%} "
-            f"| {args.seeds}"
-        )
+    print(f"{'method':>8} | {'scenario':>8} | {'paper':>6} | {'ours, mean':>10} | {'min':>6} | {'max':>6} | seeds")
+    print(f"{'-' * 8}-+-{'-' * 8}-+-{'-' * 6}-+-{'-' * 10}-+-{'-' * 6}-+-{'-' * 6}-+------")
+    for method in args.methods:
+        for name, paper in PAPER.items():
+            rates = np.array([waypoint_quality(name, seed=seed, method=method) for seed in range(args.seeds)])
+            print(
+                f"{method:>8} | {name:>8} | {paper:>6.0%} | {rates.mean():>10.1%} | {rates.min():>6.1%} "
+                f"| {rates.max():>6.1%} | {args.seeds}"
+            )
 
 
 if __name__ == "__main__":

@@ -41,6 +41,17 @@ def test_waypoint_quality_over_ten_laps(scenario_name, at_least):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("scenario_name", ["easy", "medium", "hard"])
+def test_inferred_waypoints_are_passed_over_in_every_lap(scenario_name):
+    """The inferred waypoints are the true ones, which the swarm reaches (a defender within 5 px) every lap."""
+    estimated, trajectory, starts = learn_and_patrol(scenario_name, seed=2, method="inferred")
+    assert len(estimated) == len(load_scenario(scenario_name).waypoints)
+    assert waypoint_hit_rate(estimated, trajectory, starts, radius=5.0) == 1.0
+    with pytest.raises(ValueError, match="expected one of centroid, inferred"):
+        learn_and_patrol(scenario_name, method="true")
+
+
+@pytest.mark.slow
 def test_hard_waypoint_quality_is_not_worse_than_the_paper():
     # Paper 4.2.1: 47 % in hard. One seed varies from 37 % to 65 % (seeds 0-19), so this is the mean of
     # seeds 0-19 (measured: 50.0 %; the numpy reference world gives 51.3 %).
@@ -84,30 +95,41 @@ def test_dss_model_learns_only_after_the_observation_phase():
         iterations.append(model.iterate())
     assert not any(iterations[:199]) and all(iterations[221:])
     assert set(model.learner.estimate_) == {"separation_radius", "alignment_radius", "cohesion_radius"}
-    assert 0 <= model.current_waypoint() < len(model.waypoints.waypoints_)
+    waypoints, current = model.estimated_waypoints()
+    np.testing.assert_allclose(waypoints, model.tracker.waypoints)  # hard's two waypoints, inferred
+    assert len(waypoints) == 2 and 0 <= current < 2
     with pytest.raises(ValueError, match="expected one of dss1, dss3"):
         DSSModel("dss2")
     empty = DSSModel("dss1", observe_ticks=10)
     for tick in range(1, 40):
         empty.observe(tick, np.zeros((0, 2)), np.zeros((0, 2)))
-    assert not empty.iterate() and empty.current_waypoint() == -1 and empty.waypoints.samples_ == []
+    assert not empty.iterate() and empty.estimated_waypoints()[1] == -1 and empty.waypoints.samples_ == []
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 4, 7])
-def test_dss1_learns_r_s_with_its_learned_waypoints(seed):
+@pytest.mark.parametrize(("inferred", "within"), [(True, 0.05), (False, 0.10)], ids=["inferred", "centroid"])
+def test_dss1_learns_r_s_with_its_learned_waypoints(seed, inferred, within):
     """Paper fig. 8a setup: medium, 100 defenders, 60 s of learning after the observation phase (an iteration
-    every 3 ticks). Measured on seeds 0-9: within 10 % of r_s = 30 on 10 of 10 (``python
-    benchmarks/dss_learning_curves.py``), within 5 % on each of seeds 0-19."""
-    nse = learning_curve("dss1", seed)["separation_radius"][-1]
-    assert nse <= 0.1**2  # ((r~ - 30) / 30)^2: within 10 %
+    every 3 ticks), steering along the inferred waypoints or the paper's W~. Measured on seeds 0-9 (``python
+    benchmarks/dss_learning_curves.py``): inferred, within 3.5 % of r_s = 30 on all 10; W~, within 10 % on
+    10 of 10."""
+    nse = learning_curve("dss1", seed, infer_waypoints=inferred)["separation_radius"][-1]
+    assert nse <= within**2  # ((r~ - 30) / 30)^2
 
 
 @pytest.mark.slow
-def test_dss3_learns_all_three_radii_with_its_learned_waypoints():
-    """The same for DSS-3. Measured on seeds 0-9: r_s and r_c within 10 % on 10 of 10, r_a on 8 of 10 (it ends
-    5-12 % above 70)."""
+def test_dss3_learns_all_three_radii_with_inferred_waypoints():
+    """The same for DSS-3. Measured on seeds 0-9: all three radii within 6 % on 10 of 10."""
     curve = learning_curve("dss3", 0)
+    assert all(curve[name][-1] <= 0.1**2 for name in ("separation_radius", "alignment_radius", "cohesion_radius"))
+
+
+@pytest.mark.slow
+def test_dss3_learns_all_three_radii_with_the_centroid_waypoints():
+    """With the paper's W~ and the drive target. Measured on seeds 0-9: r_s and r_c within 10 % on 10 of 10,
+    r_a on 8 of 10 (it ends 5-12 % above 70)."""
+    curve = learning_curve("dss3", 0, infer_waypoints=False)
     assert curve["separation_radius"][-1] <= 0.1**2
     assert curve["cohesion_radius"][-1] <= 0.1**2
     assert curve["alignment_radius"][-1] <= 0.15**2

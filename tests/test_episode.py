@@ -20,7 +20,7 @@ from rosbags.highlevel import AnyReader
 from swarm_infiltration.recording import read_recording, report
 from swarm_msgs_py.convert import stamp_ns, unpack_ellipse_forecast
 from swarm_msgs_py.runtime import QOS_RELIABLE_LATEST, Node, message_type
-from swarm_sim.scenario import stamp_tick
+from swarm_sim.scenario import load_scenario, stamp_tick
 
 from conftest import spin_until
 
@@ -279,10 +279,15 @@ def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path):
     summary = json.loads(proc.stdout)
     assert int(summary["model"]["iteration"]) > 10
     assert 20.0 <= float(summary["model"]["estimate.separation_radius"]) <= 60.0
-    assert 0.0 <= float(summary["model"]["drive_target_error_px"]) < 100.0  # px per defender after e ticks
+    # the waypoints were inferred from the states received over DDS: hard's two true waypoints
+    assert int(summary["model"]["waypoints_inferred"]) == 2
+    assert int(summary["model"]["waypoint_inferences_rejected"]) == 0
     estimates = [m for _, m in read_recording(str(record)).decoded("/swarm_model/estimate")]
     assert estimates and list(estimates[-1].parameter_names) == ["separation_radius"]
-    assert len(estimates[-1].waypoint_x) >= 3 and 0 <= estimates[-1].current_waypoint < len(estimates[-1].waypoint_x)
+    published = np.column_stack([estimates[-1].waypoint_x, estimates[-1].waypoint_y])
+    truth = load_scenario("hard").waypoint_array
+    assert np.allclose(published, truth, atol=1e-6) or np.allclose(published, truth[::-1], atol=1e-6)
+    assert 0 <= estimates[-1].current_waypoint < 2
     # the planner moved the attacker with the model, not with the naive fallback
     assert summary["naive_fallbacks"] is not None and summary["naive_fallbacks"] < 30
     # holding still while the model observes is not deciding: the rate is that of the acting phase, as the

@@ -7,10 +7,13 @@ quadratic is fitted to (p^i value, error) near the best draw; its vertex is that
 estimate steps towards the defenders' mean target, clamped to the range. All n·m simulations of an iteration
 run as one batch of the world kernel.
 
-The simulations steer to a drive target (:class:`DriveTarget`): the paper's current waypoint of W~ (3.2.2),
-refined each iteration to the point that best predicts the observed swarm. W~ follows the centroid's rounded
-path, not the corners the defenders steer to, and simulations steering to a W~ point drift from the observed
-swarm by more than r_s changes them, which biased the learned r_s upwards.
+The simulations steer along the waypoints inferred from consecutive observed states
+(:mod:`swarm_models.waypoint_inference`, our addition): the swarm's true waypoints and the index it steered to
+at the window's first state. Without them (``infer_waypoints=False``, observations the inference rejects, or
+before it has seen a whole cycle) they steer to a drive target (:class:`DriveTarget`): the paper's current
+waypoint of W~ (3.2.2), refined each iteration to the point that best predicts the observed swarm. W~ follows
+the centroid's rounded path, not the corners the defenders steer to, and simulations steering to a W~ point
+drift from the observed swarm by more than r_s changes them, which biased the learned r_s upwards.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from swarm_models.waypoint_inference import WaypointTracker
 from swarm_models.waypoints import current_waypoint, simplify
 from swarm_sim.params import PARAMETER_INDEX, BoidsParams
 from swarm_sim.world import simulate_swarm
@@ -247,16 +251,23 @@ class DriveTarget:
 
 @dataclass
 class DSSModel:
-    """DSS learner: ``observe`` every state; after the observation phase, ``iterate`` learns parameters."""
+    """DSS learner: ``observe`` every state; after the observation phase, ``iterate`` learns parameters.
+
+    With ``infer_waypoints`` (our addition, :mod:`swarm_models.waypoint_inference`) the learner's simulations
+    and the published estimate use the waypoints and index inferred from consecutive states once their
+    cycle is complete; without it, or until then, W~ and the paper's current-waypoint estimate (3.2.2).
+    """
 
     variant: str
     seed: int = 0
     observe_ticks: int = 1000
     horizon: int = 20
     simulations: int = 20
+    infer_waypoints: bool = True
     waypoints: WaypointLearner = field(init=False)
     learner: ParameterLearner = field(init=False)
     target: DriveTarget = field(init=False)
+    tracker: WaypointTracker = field(init=False)
     states_: deque = field(init=False)
     window_errors_: deque = field(init=False)
 
@@ -269,6 +280,7 @@ class DSSModel:
             variant.learned, np.random.default_rng(self.seed), variant.decay, self.horizon, self.simulations
         )
         self.target = DriveTarget()
+        self.tracker = WaypointTracker()
         self.states_ = deque(maxlen=4 * self.horizon)
         self.window_errors_ = deque(maxlen=WINDOWS_REMEMBERED)
 
@@ -276,6 +288,8 @@ class DSSModel:
         if len(positions) == 0:
             return  # no swarm, nothing to learn from
         self.waypoints.observe(positions, tick)
+        if self.infer_waypoints:
+            self.tracker.observe(tick, positions, velocities)
         if not self.states_ or tick > self.states_[-1][0]:
             self.states_.append((tick, positions, velocities))
 
@@ -283,14 +297,16 @@ class DSSModel:
         return self.waypoints.waypoints_ is not None and len(self.waypoints.waypoints_) >= 1
 
     def iterate(self) -> bool:
-        """One learning iteration on the newest state: refine the drive target, then learn the parameters
-        with simulations that steer to it; False when there is nothing to learn from.
+        """One learning iteration on the newest state; False when there is nothing to learn from. The
+        simulations steer along the inferred waypoints from the index of the window's first state when that is
+        known; otherwise the drive target is refined and they steer to it.
 
         A window in which the swarm turns to its next waypoint is one that a single drive target cannot
         explain. r_s and r_c change the simulated positions by a few pixels and are learned from every window;
         r_a changes them by 0.1-0.3 px in e = 20 ticks, less than those windows' model error, and pulled the
-        estimate 16-20 % above the truth. So a selective variant (DSS-3) learns only from the windows
-        whose drive-target error is at most the median of the last ``WINDOWS_REMEMBERED``.
+        estimate 16-20 % above the truth. So with the drive target a selective variant (DSS-3) learns only from
+        the windows whose drive-target error is at most the median of the last ``WINDOWS_REMEMBERED``. With the
+        inferred waypoints every window is learned from (DSS-3's r_a then ends within 6 % on seeds 0-9).
         """
         if not self.ready() or not self.states_:
             return False
@@ -298,7 +314,11 @@ class DSSModel:
         start = next((s for s in self.states_ if s[0] == tick - self.horizon), None)
         if start is None or len(end_pos) == 0:
             return False
-        _, pos, vel = start
+        start_tick, pos, vel = start
+        index = self.tracker.index_at(start_tick) if self.infer_waypoints else None
+        if index is not None:
+            self.learner.iterate(pos, vel, end_pos, self.tracker.waypoints, index)
+            return True
         anchor = self.waypoints.waypoints_[self.waypoints.current(pos, vel)]
         target = self.target.refine(pos, vel, end_pos, anchor, self.learner.params(), self.horizon)
         self.window_errors_.append(self.target.error_)
@@ -307,8 +327,13 @@ class DSSModel:
         self.learner.iterate(pos, vel, end_pos, target[None], 0)
         return True
 
-    def current_waypoint(self) -> int:
+    def estimated_waypoints(self) -> tuple[np.ndarray, int]:
+        """The waypoint list to publish and the index the swarm steers to from the newest state (-1 when
+        unknown): the inferred ones when known, otherwise W~ and the paper's current-waypoint estimate."""
         if not self.ready() or not self.states_:
-            return -1
+            return np.empty((0, 2)), -1
         _, pos, vel = self.states_[-1]
-        return self.waypoints.current(pos, vel) if len(pos) else -1
+        inferred = self.tracker.current(pos) if self.infer_waypoints else None
+        if inferred is not None:
+            return self.tracker.waypoints, inferred
+        return self.waypoints.waypoints_, self.waypoints.current(pos, vel) if len(pos) else -1

@@ -1,8 +1,8 @@
 """DSS learning curves (paper figure 8a, section 4.2.2): a true swarm patrols medium with 100 defenders; after
 the 1000-tick observation phase the DSS learner runs one iteration every 3 ticks for 60 s, seeing only the
-observed states (its waypoints are learned, its initial estimate is random). The curve is the normalised
-squared error ((p~ - p) / p)^2 of each learned parameter at the start (the random initial estimate) and after
-each second of learning."""
+observed states (its waypoints are learned: inferred, or the paper's W~; its initial estimate is random).
+The curve is the normalised squared error ((p~ - p) / p)^2 of each learned parameter at the start (the
+random initial estimate) and after each second of learning."""
 
 from __future__ import annotations
 
@@ -18,12 +18,14 @@ OBSERVE_TICKS = 1000
 ITERATE_EVERY = 3
 
 
-def learning_curve(variant: str, seed: int, defenders: int = 100, seconds: int = 60) -> dict[str, np.ndarray]:
+def learning_curve(
+    variant: str, seed: int, defenders: int = 100, seconds: int = 60, infer_waypoints: bool = True
+) -> dict[str, np.ndarray]:
     """Per learned parameter, its normalised squared error after 0, 1, ..., ``seconds`` seconds of learning."""
     scenario = load_scenario("medium")
     truth = BoidsParams().as_dict()
     world = reset(scenario, defenders, np.random.default_rng(100 + seed), 0.0)
-    model = DSSModel(variant, seed=seed, observe_ticks=OBSERVE_TICKS)
+    model = DSSModel(variant, seed=seed, observe_ticks=OBSERVE_TICKS, infer_waypoints=infer_waypoints)
     learned = VARIANTS[variant].learned
     curve = {name: [normalised_squared_error(model.learner.estimate_[name], truth[name])] for name in learned}
     for _ in range(OBSERVE_TICKS + seconds * TICKS_PER_SECOND):

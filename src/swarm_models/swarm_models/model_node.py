@@ -4,7 +4,8 @@
 series (paper 3.1); ``model:=dss1`` / ``dss3`` publishes /swarm_model/estimate (SwarmEstimate) after every
 learning iteration (paper 3.2). Each cycle starts from the newest state; all states are kept in a deep
 reader queue, so the learners never miss one while a cycle runs. Cycle times, fit failures and order
-switches (HAS), the estimates and the drive target's error (DSS) go to /diagnostics.
+switches (HAS), the estimates, the drive target's error and the waypoint inference's counts (DSS) go to
+/diagnostics. ``waypoints:=centroid`` makes DSS use only the paper's W~ (see :mod:`swarm_models.dss`).
 """
 
 from __future__ import annotations
@@ -59,6 +60,14 @@ PARAMETERS = (
     ParameterSpec("simulations", 20, ParameterDescriptor("DSS n", from_value=2)),
     ParameterSpec("sim_horizon", 20, ParameterDescriptor("DSS e, ticks", from_value=1)),
     ParameterSpec(
+        "waypoints",
+        "inferred",
+        ParameterDescriptor(
+            "DSS waypoints: inferred from consecutive states (ours), or centroid (the paper's W~ only)",
+            choices=("inferred", "centroid"),
+        ),
+    ),
+    ParameterSpec(
         "threads",
         1,
         ParameterDescriptor(
@@ -92,6 +101,7 @@ class ModelNode(Node):
                 observe_ticks=p["observe_ticks"],
                 horizon=p["sim_horizon"],
                 simulations=p["simulations"],
+                infer_waypoints=p["waypoints"] == "inferred",
             )
             self.out = self.create_publisher(SwarmEstimate, "/swarm_model/estimate", QOS_RELIABLE_LATEST)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
@@ -142,7 +152,7 @@ class ModelNode(Node):
         if not self.dss.iterate():
             return False
         learner = self.dss.learner
-        wps = self.dss.waypoints.waypoints_
+        wps, current = self.dss.estimated_waypoints()
         tick = self.dss.states_[-1][0]
         self.out.publish(
             SwarmEstimate(
@@ -152,7 +162,7 @@ class ModelNode(Node):
                 parameter_values=[float(v) for v in learner.estimate_.values()],
                 waypoint_x=wps[:, 0].tolist(),
                 waypoint_y=wps[:, 1].tolist(),
-                current_waypoint=self.dss.current_waypoint(),
+                current_waypoint=current,
                 iteration=learner.iteration_,
                 fit_error=learner.error_ if np.isfinite(learner.error_) else 0.0,
             )
@@ -175,6 +185,9 @@ class ModelNode(Node):
                 iteration=self.dss.learner.iteration_,
                 fit_error=self.dss.learner.error_,
                 drive_target_error_px=self.dss.target.error_,
+                waypoints_inferred=len(self.dss.tracker.waypoints) if self.dss.tracker.complete_ else 0,
+                waypoint_inferences_rejected=self.dss.tracker.rejected_,
+                waypoint_route_restarts=self.dss.tracker.restarts_,
                 **{f"estimate.{k}": v for k, v in self.dss.learner.estimate_.items()},
             )
         level = WARN if self.dropped or values.get("fit_failures", 0) else OK

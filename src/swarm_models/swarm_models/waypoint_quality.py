@@ -1,12 +1,14 @@
-"""Waypoint quality (paper 4.2.1): learn W~ from a true swarm's observation phase, then let the swarm patrol
-its true waypoints for a number of full laps and measure the share of (estimated waypoint, lap) pairs in
-which some defender passes over the estimated waypoint."""
+"""Waypoint quality (paper 4.2.1): learn the waypoints from a true swarm's observation phase (the paper's W~,
+or ours inferred from consecutive states), then let the swarm patrol its true waypoints for a number of full
+laps and measure the share of (estimated waypoint, lap) pairs in which some defender passes over the
+estimated waypoint."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from swarm_models.dss import WaypointLearner
+from swarm_models.waypoint_inference import WaypointTracker
 from swarm_models.waypoints import waypoint_hit_rate
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, step
@@ -15,19 +17,28 @@ NO_ATTACKER_TICKS = 10**9
 """A time limit that never ends these attacker-less episodes."""
 
 
-def learn_and_patrol(
-    scenario_name: str, defenders: int = 41, seed: int = 0, laps: int = 10
-) -> tuple[np.ndarray, np.ndarray, list[int]]:
-    """(W~, trajectory (T, N, 2) of ``laps`` full laps after learning, the laps' first ticks).
+METHODS = ("centroid", "inferred")
+"""The paper's W~ (3.2.2) and our inferred waypoints (:mod:`swarm_models.waypoint_inference`)."""
 
-    A lap starts when the swarm's waypoint index wraps to 0; the partial lap between the end of learning and
-    the first wrap is left out, so every lap covers the whole path."""
+
+def learn_and_patrol(
+    scenario_name: str, defenders: int = 41, seed: int = 0, laps: int = 10, method: str = "centroid"
+) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """(estimated waypoints, trajectory (T, N, 2) of ``laps`` full laps after learning, the laps' first ticks).
+
+    Both methods observe the same 1000-tick observation phase. A lap starts when the swarm's waypoint index
+    wraps to 0; the partial lap between the end of learning and the first wrap is left out, so every lap
+    covers the whole path."""
+    if method not in METHODS:
+        raise ValueError(f"waypoint method {method!r} is invalid: expected one of {', '.join(METHODS)}")
     scenario = load_scenario(scenario_name)
     world = reset(scenario, defenders, np.random.default_rng(seed), 0.0)
-    learner = WaypointLearner()
+    learner, tracker = WaypointLearner(), WaypointTracker()
     while learner.waypoints_ is None:
         world = step(world, np.zeros(2), scenario, NO_ATTACKER_TICKS)
         learner.observe(world.defender_pos, world.tick)
+        tracker.observe(world.tick, world.defender_pos, world.defender_vel)
+    estimated = learner.waypoints_ if method == "centroid" else tracker.waypoints
     trajectory, wraps, previous = [], [], world.waypoint_index
     while len(wraps) <= laps:
         world = step(world, np.zeros(2), scenario, NO_ATTACKER_TICKS)
@@ -35,10 +46,12 @@ def learn_and_patrol(
             wraps.append(len(trajectory))
         trajectory.append(world.defender_pos)
         previous = world.waypoint_index
-    return learner.waypoints_, np.array(trajectory[wraps[0] : wraps[-1]]), [w - wraps[0] for w in wraps[:-1]]
+    return estimated, np.array(trajectory[wraps[0] : wraps[-1]]), [w - wraps[0] for w in wraps[:-1]]
 
 
-def waypoint_quality(scenario_name: str, defenders: int = 41, seed: int = 0, radius: float = 5.0) -> float:
+def waypoint_quality(
+    scenario_name: str, defenders: int = 41, seed: int = 0, radius: float = 5.0, method: str = "centroid"
+) -> float:
     """Share of estimated waypoints passed over (within ``radius``) per lap, over 10 full laps."""
-    estimated, trajectory, starts = learn_and_patrol(scenario_name, defenders, seed)
+    estimated, trajectory, starts = learn_and_patrol(scenario_name, defenders, seed, method=method)
     return waypoint_hit_rate(estimated, trajectory, starts, radius)

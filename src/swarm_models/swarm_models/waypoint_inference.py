@@ -1,0 +1,145 @@
+"""Waypoint inference: the swarm's true waypoints and current index, read off two consecutive observed states
+by inverting the drive half-step. This is our addition to DSS (paper section 3.2.2 learns W~ from the
+centroid instead, whose points, as the paper says in 4.2.1, "are not close to the true waypoints").
+
+DSS assumes the swarm runs a known algorithm with unknown parameters and waypoints (paper section 3.2). In
+that algorithm (ARCHITECTURE.md section 5) a tick moves every defender twice: the flocking half-step
+``v1 = limit(v0 + a, max_speed); x1 = x0 + v1``, then the drive half-step
+``v2 = limit(v1, drive_speed) + m_w * unit(w - x1); x2 = x1 + v2``, towards the shared current waypoint w.
+From the observed x0 (tick t-1) and x2, v2 (tick t) alone, whatever the flocking did: ``x1 = x2 - v2``,
+``v1 = x1 - x0``, and ``v2 - limit(v1, drive_speed)`` points from x1 at w. Every defender gives one such ray;
+w is their least-squares intersection. No boids parameter enters, so this does not depend on the learned
+estimates. On exact observations (the simulator publishes float64 states) the intersection is the true
+waypoint to about 1e-10 px; rays that do not meet (noisy observations, or a swarm that does not steer this
+way) are rejected by their residual, and DSS then keeps to W~.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def steering_rays(
+    prev_pos: np.ndarray, pos: np.ndarray, vel: np.ndarray, drive_speed: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """(origins, unit directions), each (N, 2): where each defender was after the flocking half-step of the
+    tick from ``prev_pos`` to ``pos`` (velocities ``vel`` after it), and the direction of its waypoint force
+    (a zero vector where there was none)."""
+    origins = pos - vel
+    flocking_vel = origins - prev_pos
+    speed = np.linalg.norm(flocking_vel, axis=1, keepdims=True)
+    saturated = np.where(
+        speed > drive_speed, flocking_vel * (drive_speed / np.where(speed > 0, speed, 1.0)), flocking_vel
+    )
+    force = vel - saturated
+    norm = np.linalg.norm(force, axis=1, keepdims=True)
+    return origins, np.where(norm > 0, force / np.where(norm > 0, norm, 1.0), 0.0)
+
+
+def ray_intersection(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The point nearest to all the lines (least squares over their perpendicular distances) and the RMS of
+    those distances; None when the lines do not fix a point (fewer than two, or all parallel)."""
+    used = np.any(directions != 0, axis=1)
+    o, u = origins[used], directions[used]
+    if len(o) < 2:
+        return None
+    projectors = np.eye(2)[None] - u[:, :, None] * u[:, None, :]  # onto each line's normal
+    a = projectors.sum(axis=0)
+    if np.linalg.cond(a) > 1e8:
+        return None
+    point = np.linalg.solve(a, np.einsum("nij,nj->i", projectors, o))
+    residual = np.einsum("nij,nj->ni", projectors, point - o)
+    return point, float(np.sqrt(np.mean(np.sum(residual**2, axis=1))))
+
+
+@dataclass
+class WaypointTracker:
+    """Builds the cyclic waypoint list, and the index the swarm steers to at every tick, from consecutive
+    observed states.
+
+    The first lap appends each new waypoint (a point more than ``match_px`` from the current one) and
+    averages repeated estimates of it; the list is complete, and frozen, when the swarm steers back to its
+    first waypoint. After that each tick must steer to the current waypoint or the next one; anything else
+    means the route changed, and the tracker starts a new list. ``waypoint_radius`` is the known rule by
+    which the swarm's index advances (a defender within it of the current waypoint), used to tell the
+    index of the newest state before the tick that reveals it.
+    """
+
+    drive_speed: float = 1.0
+    waypoint_radius: float = 5.0
+    match_px: float = 1.0
+    max_residual_px: float = 0.5
+    remembered_ticks: int = 240
+    sums_: list[np.ndarray] = field(default_factory=list)
+    counts_: list[int] = field(default_factory=list)
+    complete_: bool = False
+    index_: int = -1
+    rejected_: int = 0
+    restarts_: int = 0
+    previous_: tuple[int, np.ndarray] | None = None
+    history_: deque = field(default_factory=deque)
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """(K, 2) the waypoints found so far, in the order the swarm visits them."""
+        return np.array([s / c for s, c in zip(self.sums_, self.counts_, strict=True)]).reshape(-1, 2)
+
+    def observe(self, tick: int, positions: np.ndarray, velocities: np.ndarray) -> None:
+        """Take the state observed at ``tick``; a state that follows the previous one by exactly one tick
+        reveals the waypoint steered to in between."""
+        previous, self.previous_ = self.previous_, (tick, positions)
+        if previous is None or previous[0] != tick - 1 or len(positions) != len(previous[1]):
+            return
+        found = ray_intersection(*steering_rays(previous[1], positions, velocities, self.drive_speed))
+        if found is None or found[1] > self.max_residual_px:
+            self.rejected_ += 1
+            return
+        self._place(found[0])
+        self.history_.append((tick - 1, self.index_))
+        while len(self.history_) > self.remembered_ticks:
+            self.history_.popleft()
+
+    def _matches(self, point: np.ndarray, index: int) -> bool:
+        return bool(np.hypot(*(point - self.sums_[index] / self.counts_[index])) <= self.match_px)
+
+    def _place(self, point: np.ndarray) -> None:
+        if self.index_ >= 0 and self._matches(point, self.index_):
+            if not self.complete_:
+                self.sums_[self.index_] = self.sums_[self.index_] + point
+                self.counts_[self.index_] += 1
+            return
+        if self.complete_:
+            following = (self.index_ + 1) % len(self.sums_)
+            if self._matches(point, following):
+                self.index_ = following
+                return
+            self.restarts_ += 1
+            self.sums_, self.counts_, self.complete_, self.index_ = [], [], False, -1
+            self.history_.clear()
+        elif len(self.sums_) > 1 and self._matches(point, 0):
+            self.complete_, self.index_ = True, 0
+            return
+        self.sums_.append(point.copy())
+        self.counts_.append(1)
+        self.index_ = len(self.sums_) - 1
+
+    def index_at(self, tick: int) -> int | None:
+        """The index the swarm steered to from its state at ``tick`` (None when not seen or not complete)."""
+        if not self.complete_:
+            return None
+        return next((index for t, index in reversed(self.history_) if t == tick), None)
+
+    def current(self, positions: np.ndarray) -> int | None:
+        """The index the swarm steers to from its newest state (defenders at ``positions``): the last revealed
+        index, advanced when a defender is within ``waypoint_radius`` of that waypoint (None when not
+        complete). That is exact when the newest state follows the last revealed one."""
+        if not self.complete_ or not self.history_:
+            return None
+        index = self.history_[-1][1]
+        waypoint = self.sums_[index] / self.counts_[index]
+        if np.any(np.sum((positions - waypoint) ** 2, axis=1) <= self.waypoint_radius**2):
+            index = (index + 1) % len(self.sums_)
+        return index
