@@ -5,6 +5,8 @@ estimated waypoint."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from swarm_models.dss import WaypointLearner
@@ -22,18 +24,23 @@ METHODS = ("centroid", "inferred")
 
 
 def learn_and_patrol(
-    scenario_name: str, defenders: int = 41, seed: int = 0, laps: int = 10, method: str = "centroid"
+    scenario_name: str,
+    defenders: int = 41,
+    seed: int = 0,
+    laps: int = 10,
+    method: str = "centroid",
+    beta_deg: float = 10.0,
 ) -> tuple[np.ndarray, np.ndarray, list[int]]:
     """(estimated waypoints, trajectory (T, N, 2) of ``laps`` full laps after learning, the laps' first ticks).
 
     Both methods observe the same 1000-tick observation phase. A lap starts when the swarm's waypoint index
     wraps to 0; the partial lap between the end of learning and the first wrap is left out, so every lap
-    covers the whole path."""
+    covers the whole path. ``beta_deg`` is W~'s angle threshold β."""
     if method not in METHODS:
         raise ValueError(f"waypoint method {method!r} is invalid: expected one of {', '.join(METHODS)}")
     scenario = load_scenario(scenario_name)
     world = reset(scenario, defenders, np.random.default_rng(seed), 0.0)
-    learner, tracker = WaypointLearner(), WaypointTracker()
+    learner, tracker = WaypointLearner(beta_deg=beta_deg), WaypointTracker()
     while learner.waypoints_ is None:
         world = step(world, np.zeros(2), scenario, NO_ATTACKER_TICKS)
         learner.observe(world.defender_pos, world.tick)
@@ -49,9 +56,8 @@ def learn_and_patrol(
     return estimated, np.array(trajectory[wraps[0] : wraps[-1]]), [w - wraps[0] for w in wraps[:-1]]
 
 
-def waypoint_quality(
-    scenario_name: str, defenders: int = 41, seed: int = 0, radius: float = 5.0, method: str = "centroid"
-) -> float:
-    """Share of estimated waypoints passed over (within ``radius``) per lap, over 10 full laps."""
-    estimated, trajectory, starts = learn_and_patrol(scenario_name, defenders, seed, method=method)
+def waypoint_quality(scenario_name: str, radius: float = 5.0, **options: Any) -> float:
+    """Share of estimated waypoints passed over (within ``radius``) per lap, over 10 full laps; ``options``
+    (defenders, seed, method, beta_deg) go to :func:`learn_and_patrol`."""
+    estimated, trajectory, starts = learn_and_patrol(scenario_name, **options)
     return waypoint_hit_rate(estimated, trajectory, starts, radius)
