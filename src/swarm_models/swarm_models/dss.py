@@ -280,7 +280,7 @@ class DSSModel:
             variant.learned, np.random.default_rng(self.seed), variant.decay, self.horizon, self.simulations
         )
         self.target = DriveTarget()
-        self.tracker = WaypointTracker()
+        self.tracker = WaypointTracker(remembered_ticks=4 * self.horizon)  # as long as the states kept
         self.states_ = deque(maxlen=4 * self.horizon)
         self.window_errors_ = deque(maxlen=WINDOWS_REMEMBERED)
 
