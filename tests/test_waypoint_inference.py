@@ -110,3 +110,35 @@ def test_noisy_observations_are_rejected_and_dss_keeps_to_the_centroid_waypoints
     waypoints, current = model.estimated_waypoints()
     np.testing.assert_array_equal(waypoints, model.waypoints.waypoints_)
     assert 0 <= current < len(waypoints) and model.learner.iteration_ > 0
+
+
+@pytest.mark.parametrize(("sigma", "found"), [(3e-5, True), (2e-4, False), (1e-3, False)])
+def test_noise_gives_the_true_waypoints_or_none(sigma, found):
+    """Up to about 3e-5 px of noise on the observed positions and velocities the true waypoints are still
+    found; with more, the first lap is never seen whole, and no list is made (never a wrong one)."""
+    scenario = load_scenario("medium")
+    rng = np.random.default_rng(7)
+    tracker = WaypointTracker()
+    for _, world in patrol(scenario, 100, 0, 1500):
+        noise = rng.normal(0.0, sigma, (2, *world.defender_pos.shape))
+        tracker.observe(world.tick, world.defender_pos + noise[0], world.defender_vel + noise[1])
+    assert tracker.complete_ == found
+    if found:
+        waypoints = tracker.waypoints
+        np.testing.assert_allclose(waypoints, in_cycle_order(waypoints, scenario.waypoint_array), atol=0.1)
+    else:
+        assert tracker.rejected_ > 1000 and tracker.waypoints.shape == (0, 2)
+
+
+def test_a_state_lost_in_the_first_lap_starts_the_list_over():
+    scenario = load_scenario("easy")
+    tracker, sizes = WaypointTracker(), {}
+    for _, world in patrol(scenario, 41, 0, 900):
+        if world.tick == 700:
+            assert tracker.complete_
+        if world.tick not in (100, 701):  # states lost in the first lap and after it is complete
+            tracker.observe(world.tick, world.defender_pos, world.defender_vel)
+        sizes[world.tick] = len(tracker.waypoints)
+    assert sizes[99] >= 1 and sizes[101] == 0
+    assert sizes[700] == sizes[702] == 4 and tracker.complete_ and tracker.restarts_ == 0
+    np.testing.assert_allclose(tracker.waypoints, in_cycle_order(tracker.waypoints, scenario.waypoint_array), atol=1e-6)

@@ -10,8 +10,9 @@ From the observed x0 (tick t-1) and x2, v2 (tick t) alone, whatever the flocking
 ``v1 = x1 - x0``, and ``v2 - limit(v1, drive_speed)`` points from x1 at w. Every defender gives one such ray;
 w is their least-squares intersection. No boids parameter enters, so this does not depend on the learned
 estimates. On exact observations (the simulator publishes float64 states) the intersection is the true
-waypoint to about 1e-10 px; rays that do not meet (noisy observations, or a swarm that does not steer this
-way) are rejected by their residual, and DSS then keeps to W~.
+waypoint to about 1e-10 px. Rays that do not meet (noisy observations, or a swarm that does not steer this
+way) are rejected by their residual, and DSS then keeps to W~. The force is tiny (m_w = 0.04 px/tick), so
+this needs nearly exact observations: 3e-5 px of noise still gives the true waypoints, 2e-4 px none.
 """
 
 from __future__ import annotations
@@ -60,18 +61,21 @@ class WaypointTracker:
     """Builds the cyclic waypoint list, and the index the swarm steers to at every tick, from consecutive
     observed states.
 
-    The first lap appends each new waypoint (a point more than ``match_px`` from the current one) and
-    averages repeated estimates of it; the list is complete, and frozen, when the swarm steers back to its
-    first waypoint. After that each tick must steer to the current waypoint or the next one; anything else
-    means the route changed, and the tracker starts a new list. ``waypoint_radius`` is the known rule by
-    which the swarm's index advances (a defender within it of the current waypoint), used to tell the
-    index of the newest state before the tick that reveals it.
+    Each revealed point either matches (within ``match_px``) the current waypoint, or, once the list is
+    complete, the next one; or it is unexpected. An unexpected point is acted on only when ``confirm_ticks``
+    consecutive ticks agree on it (a tick before that reveals no index): in the first lap it is appended as
+    a new waypoint, or, when it is the first waypoint again, completes and freezes the list; in a complete
+    list it means the route changed, and the tracker starts a new list. Estimates of a waypoint are averaged
+    until the list is complete. ``waypoint_radius`` is the known rule by which the swarm's index advances
+    (a defender within it of the current waypoint), used to tell the index of the newest state before the
+    tick that reveals it.
     """
 
     drive_speed: float = 1.0
     waypoint_radius: float = 5.0
     match_px: float = 1.0
     max_residual_px: float = 0.5
+    confirm_ticks: int = 2
     remembered_ticks: int = 240
     sums_: list[np.ndarray] = field(default_factory=list)
     counts_: list[int] = field(default_factory=list)
@@ -80,6 +84,7 @@ class WaypointTracker:
     rejected_: int = 0
     restarts_: int = 0
     previous_: tuple[int, np.ndarray] | None = None
+    unexpected_: list[np.ndarray] = field(default_factory=list)
     history_: deque = field(default_factory=deque)
 
     @property
@@ -91,40 +96,60 @@ class WaypointTracker:
         """Take the state observed at ``tick``; a state that follows the previous one by exactly one tick
         reveals the waypoint steered to in between."""
         previous, self.previous_ = self.previous_, (tick, positions)
-        if previous is None or previous[0] != tick - 1 or len(positions) != len(previous[1]):
+        if previous is None:
             return
-        found = ray_intersection(*steering_rays(previous[1], positions, velocities, self.drive_speed))
-        if found is None or found[1] > self.max_residual_px:
-            self.rejected_ += 1
+        found = None
+        if previous[0] == tick - 1 and len(positions) == len(previous[1]):
+            found = ray_intersection(*steering_rays(previous[1], positions, velocities, self.drive_speed))
+            if found is None or found[1] > self.max_residual_px:
+                self.rejected_ += 1
+                found = None
+        if found is None:  # a gap: a waypoint may have gone unseen
+            self.unexpected_ = []
+            if not self.complete_:
+                self._start_over()
             return
-        self._place(found[0])
-        self.history_.append((tick - 1, self.index_))
-        while len(self.history_) > self.remembered_ticks:
-            self.history_.popleft()
+        if self._place(found[0]):
+            self.history_.append((tick - 1, self.index_))
+            while len(self.history_) > self.remembered_ticks:
+                self.history_.popleft()
 
-    def _matches(self, point: np.ndarray, index: int) -> bool:
-        return bool(np.hypot(*(point - self.sums_[index] / self.counts_[index])) <= self.match_px)
+    def _matches(self, point: np.ndarray, waypoint: np.ndarray) -> bool:
+        return bool(np.hypot(*(point - waypoint)) <= self.match_px)
 
-    def _place(self, point: np.ndarray) -> None:
-        if self.index_ >= 0 and self._matches(point, self.index_):
+    def _place(self, point: np.ndarray) -> bool:
+        """Place one revealed point; whether it revealed the index."""
+        waypoints = self.waypoints
+        if self.index_ >= 0 and self._matches(point, waypoints[self.index_]):
+            self.unexpected_ = []
             if not self.complete_:
                 self.sums_[self.index_] = self.sums_[self.index_] + point
                 self.counts_[self.index_] += 1
-            return
+            return True
+        if self.complete_ and self._matches(point, waypoints[(self.index_ + 1) % len(waypoints)]):
+            self.unexpected_ = []
+            self.index_ = (self.index_ + 1) % len(waypoints)
+            return True
+        if self.unexpected_ and not self._matches(point, np.mean(self.unexpected_, axis=0)):
+            self.unexpected_ = []
+        self.unexpected_.append(point)
+        if len(self.unexpected_) < self.confirm_ticks:
+            return False
+        confirmed, self.unexpected_ = np.mean(self.unexpected_, axis=0), []
         if self.complete_:
-            following = (self.index_ + 1) % len(self.sums_)
-            if self._matches(point, following):
-                self.index_ = following
-                return
             self.restarts_ += 1
-            self.sums_, self.counts_, self.complete_, self.index_ = [], [], False, -1
-            self.history_.clear()
-        elif len(self.sums_) > 1 and self._matches(point, 0):
+            self._start_over()
+        elif len(waypoints) > 1 and self._matches(confirmed, waypoints[0]):
             self.complete_, self.index_ = True, 0
-            return
-        self.sums_.append(point.copy())
-        self.counts_.append(1)
+            return True
+        self.sums_.append(confirmed * self.confirm_ticks)
+        self.counts_.append(self.confirm_ticks)
         self.index_ = len(self.sums_) - 1
+        return True
+
+    def _start_over(self) -> None:
+        self.sums_, self.counts_, self.complete_, self.index_ = [], [], False, -1
+        self.history_.clear()
 
     def index_at(self, tick: int) -> int | None:
         """The index the swarm steered to from its state at ``tick`` (None when not seen or not complete)."""
