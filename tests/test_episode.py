@@ -255,9 +255,10 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
         np.testing.assert_allclose(replayed[tick].forecast, live[tick].forecast, rtol=1e-6, atol=1e-6)
 
 
-def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path):
+@pytest.mark.parametrize(("waypoints", "domain"), [("inferred", "95"), ("centroid", "96")])
+def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path, waypoints, domain):
     record = tmp_path / "dss.mcap"
-    env = {**os.environ, "ROS_DOMAIN_ID": "95"}
+    env = {**os.environ, "ROS_DOMAIN_ID": domain}
     proc = cli(
         [
             "run",
@@ -271,6 +272,8 @@ def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path):
             "24",
             "--record",
             str(record),
+            "--model-param",
+            f"waypoints:={waypoints}",
             "--json",
         ],
         env,
@@ -279,15 +282,19 @@ def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path):
     summary = json.loads(proc.stdout)
     assert int(summary["model"]["iteration"]) > 10
     assert 20.0 <= float(summary["model"]["estimate.separation_radius"]) <= 60.0
-    # the waypoints were inferred from the states received over DDS: hard's two true waypoints
-    assert int(summary["model"]["waypoints_inferred"]) == 2
-    assert int(summary["model"]["waypoint_inferences_rejected"]) == 0
     estimates = [m for _, m in read_recording(str(record)).decoded("/swarm_model/estimate")]
     assert estimates and list(estimates[-1].parameter_names) == ["separation_radius"]
     published = np.column_stack([estimates[-1].waypoint_x, estimates[-1].waypoint_y])
-    truth = load_scenario("hard").waypoint_array
-    assert np.allclose(published, truth, atol=1e-6) or np.allclose(published, truth[::-1], atol=1e-6)
-    assert 0 <= estimates[-1].current_waypoint < 2
+    assert 0 <= estimates[-1].current_waypoint < len(published)
+    if waypoints == "inferred":  # from the states received over DDS: hard's two true waypoints
+        assert int(summary["model"]["waypoints_inferred"]) == 2
+        assert int(summary["model"]["waypoint_inferences_rejected"]) == 0
+        truth = load_scenario("hard").waypoint_array
+        assert np.allclose(published, truth, atol=1e-6) or np.allclose(published, truth[::-1], atol=1e-6)
+    else:  # the paper's W~ and the drive target
+        assert int(summary["model"]["waypoints_inferred"]) == 0
+        assert len(published) >= 3
+        assert 0.0 <= float(summary["model"]["drive_target_error_px"]) < 100.0  # px per defender after e ticks
     # the planner moved the attacker with the model, not with the naive fallback
     assert summary["naive_fallbacks"] is not None and summary["naive_fallbacks"] < 30
     # holding still while the model observes is not deciding: the rate is that of the acting phase, as the
