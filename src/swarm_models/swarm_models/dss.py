@@ -315,7 +315,7 @@ class DSSModel:
         if start is None or len(end_pos) == 0:
             return False
         start_tick, pos, vel = start
-        index = self.tracker.index_at(start_tick) if self.infer_waypoints else None
+        index = self.tracker.index_at(start_tick)  # None without inference: the tracker then sees nothing
         if index is not None:
             self.learner.iterate(pos, vel, end_pos, self.tracker.waypoints, index)
             return True
@@ -333,7 +333,7 @@ class DSSModel:
         if not self.ready() or not self.states_:
             return np.empty((0, 2)), -1
         _, pos, vel = self.states_[-1]
-        inferred = self.tracker.current(pos) if self.infer_waypoints else None
+        inferred = self.tracker.current(pos)
         if inferred is not None:
             return self.tracker.waypoints, inferred
         return self.waypoints.waypoints_, self.waypoints.current(pos, vel) if len(pos) else -1

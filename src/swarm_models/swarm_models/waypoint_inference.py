@@ -85,7 +85,10 @@ class WaypointTracker:
     restarts_: int = 0
     previous_: tuple[int, np.ndarray] | None = None
     unexpected_: list[np.ndarray] = field(default_factory=list)
-    history_: deque = field(default_factory=deque)
+    history_: deque = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.history_ = deque(maxlen=self.remembered_ticks)
 
     @property
     def waypoints(self) -> np.ndarray:
@@ -111,8 +114,6 @@ class WaypointTracker:
             return
         if self._place(found[0]):
             self.history_.append((tick - 1, self.index_))
-            while len(self.history_) > self.remembered_ticks:
-                self.history_.popleft()
 
     def _matches(self, point: np.ndarray, waypoint: np.ndarray) -> bool:
         return bool(np.hypot(*(point - waypoint)) <= self.match_px)
@@ -164,7 +165,7 @@ class WaypointTracker:
         if not self.complete_ or not self.history_:
             return None
         index = self.history_[-1][1]
-        waypoint = self.sums_[index] / self.counts_[index]
-        if np.any(np.sum((positions - waypoint) ** 2, axis=1) <= self.waypoint_radius**2):
-            index = (index + 1) % len(self.sums_)
+        waypoints = self.waypoints
+        if np.any(np.sum((positions - waypoints[index]) ** 2, axis=1) <= self.waypoint_radius**2):
+            index = (index + 1) % len(waypoints)
         return index

@@ -40,12 +40,14 @@ def learn_and_patrol(
         raise ValueError(f"waypoint method {method!r} is invalid: expected one of {', '.join(METHODS)}")
     scenario = load_scenario(scenario_name)
     world = reset(scenario, defenders, np.random.default_rng(seed), 0.0)
-    learner, tracker = WaypointLearner(beta_deg=beta_deg), WaypointTracker()
+    learner = WaypointLearner(beta_deg=beta_deg)  # also times the observation phase for the inferred method
+    tracker = WaypointTracker() if method == "inferred" else None
     while learner.waypoints_ is None:
         world = step(world, np.zeros(2), scenario, NO_ATTACKER_TICKS)
         learner.observe(world.defender_pos, world.tick)
-        tracker.observe(world.tick, world.defender_pos, world.defender_vel)
-    estimated = learner.waypoints_ if method == "centroid" else tracker.waypoints
+        if tracker is not None:
+            tracker.observe(world.tick, world.defender_pos, world.defender_vel)
+    estimated = learner.waypoints_ if tracker is None else tracker.waypoints
     trajectory, wraps, previous = [], [], world.waypoint_index
     while len(wraps) <= laps:
         world = step(world, np.zeros(2), scenario, NO_ATTACKER_TICKS)
