@@ -17,7 +17,7 @@ import numpy as np
 from scipy import stats
 from statsmodels.stats.proportion import proportion_confint
 
-from swarm_infiltration.launcher import MONTE_CARLO, PLANNERS
+from swarm_infiltration.launcher import MONTE_CARLO, PAPER_MONTE_CARLO, PLANNERS
 from swarm_infiltration.sweep import COLUMNS, LEARNED, RESULTS_FILE
 
 LEVEL = 0.99
@@ -26,7 +26,7 @@ RHO = 1.0 - LEVEL
 TEXT = {"key", "scenario", "planner", "outcome", "learning_curve", "host", "version", "finished_at"}
 NUMERIC = set(COLUMNS) - TEXT
 BUILT_IN = ("easy", "medium", "hard")
-PAPER_TIME_S = {planner: "≈ 60" for planner in MONTE_CARLO}
+PAPER_TIME_S = {planner: "≈ 60" for planner in PAPER_MONTE_CARLO}
 """Paper 4.2.2 (figure 5's text): HAS, DSS-1 and DSS-3 reach the target in about 60 s in every scenario."""
 PAPER_HARD_60 = {"success": "≤ 75 %", "time": "≈ 55"}
 """Paper 4.2.3: in hard with 60 defenders "our algorithms obtain up to 75 % success rate, and reach the target
@@ -152,7 +152,7 @@ def markdown_table(configs: dict[tuple[str, int, str], Config]) -> str:
         low, high = success_interval(cfg.successes, cfg.n)
         vs_naive = planner != "naive" and naive is not None
         times = cfg.values("time_to_target_s")
-        hard_60 = (scenario, defenders) == ("hard", 60) and planner in MONTE_CARLO
+        hard_60 = (scenario, defenders) == ("hard", 60) and planner in PAPER_MONTE_CARLO
         paper_success = PAPER_HARD_60["success"] if hard_60 else ""
         paper_time = PAPER_TIME_S.get(planner, "")
         if hard_60:

@@ -1,6 +1,6 @@
 """``swarm-infiltration``: run an episode, replay or report a recording.
 
-    swarm-infiltration run [--planner naive|has|dss1|dss3] [--scenario easy|medium|hard|FILE] [--defenders N]
+    swarm-infiltration run [--planner PLANNER] [--scenario easy|medium|hard|FILE] [--defenders N]
                            [--seed N] [--record FILE] [--rate-hz R] [--time-limit-s T] [--json]
     swarm-infiltration replay FILE [--rate R]
     swarm-infiltration report FILE [--json] [--png OUT]
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from swarm_infiltration import plots, recording
 from swarm_infiltration import sweep as sweeping
-from swarm_infiltration.launcher import PLANNERS, Episode, EpisodeConfig, EpisodeFailedError
+from swarm_infiltration.launcher import DEFAULT_PLANNER, PLANNERS, Episode, EpisodeConfig, EpisodeFailedError
 from swarm_sim.scenario import ScenarioError, load_scenario
 
 
@@ -59,7 +59,12 @@ def parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run one episode as a node graph and print its outcome")
     run.add_argument("--scenario", default="medium", help="easy, medium, hard or a YAML scenario file (medium)")
     run.add_argument("--defenders", type=_positive(int), default=60, help="number of defenders (60)")
-    run.add_argument("--planner", choices=PLANNERS, default="naive", help="attacker (naive)")
+    run.add_argument(
+        "--planner",
+        choices=PLANNERS,
+        default=DEFAULT_PLANNER,
+        help=f"attacker, *_cem: sequence search ({DEFAULT_PLANNER})",
+    )
     run.add_argument("--seed", type=_positive(int), default=0, help="episode seed (0)")
     run.add_argument("--record", metavar="FILE", help="record the episode to this MCAP file")
     run.add_argument("--rate-hz", type=_positive(float), default=60.0, help="simulator ticks per second (60)")

@@ -29,9 +29,22 @@ from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_LATCHED, Context, Node, spin_
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig
 from swarm_sim.scenario import load_scenario
 
-MONTE_CARLO = ("has", "dss1", "dss3")
+PAPER_MONTE_CARLO = ("has", "dss1", "dss3")
+"""The paper's planners: a model, then constant-action Monte Carlo (``search:=paper``)."""
+SEQUENCE = ("has_cem", "dss1_cem", "dss3_cem")
+"""Our planners: the same models, then the sequence search (``search:=cem``, :mod:`attacker_planner.sequence`)."""
+MONTE_CARLO = (*PAPER_MONTE_CARLO, *SEQUENCE)
 """Planners that learn a model (and observe first); the others are naive baselines."""
 PLANNERS = ("naive", "naive_flee", *MONTE_CARLO)
+DEFAULT_PLANNER = "dss1_cem"
+"""What ``run`` uses unless told: the strongest planner of the committed campaign (docs/results)."""
+
+
+def model_of(planner: str) -> str:
+    """The model node's ``model`` for a model-based planner: has, dss1 or dss3."""
+    return planner.removesuffix("_cem")
+
+
 MODULES = {
     "simulator": "swarm_sim.simulator_node",
     "model": "swarm_models.model_node",
@@ -51,7 +64,7 @@ class EpisodeFailedError(RuntimeError):
 class EpisodeConfig:
     scenario: str = "medium"
     defenders: int = 60
-    planner: str = "naive"
+    planner: str = DEFAULT_PLANNER
     seed: int = 0
     rate_hz: float = 60.0
     time_limit_s: float = 300.0
@@ -81,12 +94,13 @@ class EpisodeConfig:
         nodes = {"simulator": _args(sim, self.sim_params)}
         if mc:
             nodes["model"] = _args(
-                {"model": self.planner, "seed": self.seed, "observe_ticks": OBSERVE_TICKS}, self.model_params
+                {"model": model_of(self.planner), "seed": self.seed, "observe_ticks": OBSERVE_TICKS},
+                self.model_params,
             )
-        nodes["planner"] = _args(
-            {"planner": "dss" if self.planner.startswith("dss") else self.planner, "seed": self.seed},
-            self.planner_params,
-        )
+        planner = {"planner": "dss" if self.planner.startswith("dss") else model_of(self.planner), "seed": self.seed}
+        if mc:
+            planner["search"] = "cem" if self.planner in SEQUENCE else "paper"
+        nodes["planner"] = _args(planner, self.planner_params)
         if self.record is not None:
             meta = {
                 **asdict(self),

@@ -33,13 +33,25 @@ from swarm_infiltration.campaign import (
 from swarm_infiltration.launcher import MONTE_CARLO, PLANNERS
 from swarm_infiltration.sweep import LEARNED, RESULTS_FILE
 
-LABELS = {"naive": "naive", "naive_flee": "naive (original rule)", "has": "HAS", "dss1": "DSS-1", "dss3": "DSS-3"}
+LABELS = {
+    "naive": "naive",
+    "naive_flee": "naive (original rule)",
+    "has": "HAS",
+    "dss1": "DSS-1",
+    "dss3": "DSS-3",
+    "has_cem": "HAS + sequence search",
+    "dss1_cem": "DSS-1 + sequence search",
+    "dss3_cem": "DSS-3 + sequence search",
+}
 COLORS = {
     "naive": "tab:gray",
     "naive_flee": "tab:brown",
     "has": "tab:blue",
     "dss1": "tab:orange",
     "dss3": "tab:green",
+    "has_cem": "tab:purple",
+    "dss1_cem": "tab:red",
+    "dss3_cem": "tab:olive",
 }
 SYMBOLS = {"separation_radius": "r_s", "alignment_radius": "r_a", "cohesion_radius": "r_c"}
 FIGURES = {
@@ -151,7 +163,7 @@ def _figure9(configs, out: Path) -> None:
     for ax, column, title in zip(
         axes,
         ("model_cycle_ms_p50", "planner_cycle_ms_p50"),
-        ("model: one HAS update / DSS learning iteration", "planner: one decision (300 rollouts x 800 ticks)"),
+        ("model: one HAS update / DSS learning iteration", "planner: one decision (paper: 300 rollouts x 800 ticks)"),
         strict=True,
     ):
         for planner in MONTE_CARLO:

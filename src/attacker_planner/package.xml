@@ -8,6 +8,8 @@
   <license>Apache-2.0</license>
   <exec_depend>swarm_msgs_py</exec_depend>
   <exec_depend>swarm_sim</exec_depend>
+  <exec_depend>swarm_models</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <test_depend>python3-pytest</test_depend>
 

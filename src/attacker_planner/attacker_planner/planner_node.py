@@ -3,10 +3,20 @@
 ``planner:=naive`` (paper 4.2.2) acts from tick 0; so does ``planner:=naive_flee``, the naive rule of the
 authors' released code (flee from the nearest defender within r_s instead of adding a repulsion).
 ``planner:=has`` and ``planner:=dss`` hold the attacker still while the episode is observing, then replan at
-once from the newest state after every cycle (paper 3.3), with the newest HAS ellipse forecast or DSS
-estimate. A model output that is missing or more than ``stale_ticks`` older than the state makes the cycle
-fall back to naive (counted on /diagnostics). Every command is stamped with the stamp of the state it was
-computed from.
+once from the newest state after every cycle, with the newest HAS ellipse forecast or DSS estimate, by one of
+two searches:
+
+- ``search:=paper`` (paper 3.3): |V| constant accelerations rolled out for h ticks. A model output that is
+  missing or more than ``stale_ticks`` older than the state makes the cycle fall back to naive (counted).
+- ``search:=cem`` (ours, :mod:`attacker_planner.sequence`): an anytime cross-entropy search over sequences of
+  velocity commands (wait, weave, go) within ``budget_ms``, costed by time to target plus the price of the
+  expected captures, warm-started from the last cycle's plan. HAS plans on the newest forecast shifted to the
+  current tick however late it is (late ones are counted as ``stale_forecasts``, never replaced by naive);
+  DSS re-scores the candidates that come near the swarm on a forecast in which the defenders see the
+  attacker on that candidate's path. Its diagnostics report the plan's predicted clearance, time to target
+  and capture probability, and the candidates evaluated.
+
+Every command is stamped with the stamp of the state it was computed from.
 """
 
 from __future__ import annotations
@@ -19,13 +29,17 @@ import numpy as np
 
 from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.naive import flee_accel, naive_accel
+from attacker_planner.sequence import SequencePlanner
+from attacker_planner.sequence_models import DSSSequence, HASSequence
 from attacker_planner.swarm_forecast import SwarmForecast
+from swarm_models.has.ellipse import PAPER_CONFIDENCE, chi2_scale
 from swarm_msgs_py.convert import (
     AccelStamped,
     EllipseForecast,
     EpisodeStatus,
     MalformedMessageError,
     SwarmEstimate,
+    WorldArrays,
     WorldState,
     header,
     unpack_ellipse_forecast,
@@ -46,6 +60,11 @@ from swarm_sim.params import BoidsParams
 NAIVE = ("naive", "naive_flee")
 PARAMETERS = (
     ParameterSpec("planner", "naive", ParameterDescriptor("decision method", choices=(*NAIVE, "has", "dss"))),
+    ParameterSpec(
+        "search",
+        "paper",
+        ParameterDescriptor("has/dss: paper (constant actions) or cem (sequences)", choices=("paper", "cem")),
+    ),
     ParameterSpec("seed", 0, ParameterDescriptor("seed of the sampled actions", from_value=0)),
     ParameterSpec("rollouts", 300, ParameterDescriptor("|V|, sampled actions per plan", from_value=1)),
     ParameterSpec("horizon", 800, ParameterDescriptor("h, ticks per rollout", from_value=1)),
@@ -66,7 +85,31 @@ PARAMETERS = (
         ),
     ),
     ParameterSpec(
-        "stale_ticks", 120, ParameterDescriptor("model output older than this falls back to naive", from_value=1)
+        "stale_ticks",
+        120,
+        ParameterDescriptor("model output older than this: naive (paper search) or counted (cem)", from_value=1),
+    ),
+    ParameterSpec("budget_ms", 12.0, ParameterDescriptor("cem: wall-clock budget of one plan cycle", from_value=0.0)),
+    ParameterSpec(
+        "failure_cost", 3000.0, ParameterDescriptor("cem: ticks a capture costs (the risk's price)", from_value=0.0)
+    ),
+    ParameterSpec(
+        "interaction",
+        True,
+        ParameterDescriptor("cem, DSS: re-score candidates near the swarm on a swarm that sees the attacker"),
+    ),
+    ParameterSpec(
+        "interaction_ticks", 90, ParameterDescriptor("cem, DSS: ticks of the interaction-aware forecast", from_value=1)
+    ),
+    ParameterSpec(
+        "reflex_ticks",
+        30,
+        ParameterDescriptor("cem, HAS: ticks the observed defenders are extrapolated for", from_value=0),
+    ),
+    ParameterSpec(
+        "has_confidence",
+        PAPER_CONFIDENCE,
+        ParameterDescriptor("cem, HAS: the model's ellipse confidence", from_value=0.5, to_value=0.99999999),
     ),
 )
 
@@ -81,6 +124,9 @@ class PlannerNode(Node):
             np.random.default_rng(p["seed"]), p["rollouts"], p["horizon"], p["action_magnitude"]
         )
         self.swarm = SwarmForecast(p["horizon"], p["reanchor_ticks"])
+        self.search = p["search"] if self.kind in ("has", "dss") else "paper"
+        self.sequence = self._sequence(p) if self.search == "cem" else None
+        self.last_plan: Any = None
         self.cmd = self.create_publisher(AccelStamped, "/attacker/cmd_accel", QOS_RELIABLE_LATEST)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
         self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST)
@@ -94,6 +140,7 @@ class PlannerNode(Node):
         self.phase = EpisodeStatus.PHASE_OBSERVING
         self.planned_tick = -1
         self.counts = {"decisions": 0, "holds": 0, "naive_fallbacks": 0, "states_dropped": 0, "model_dropped": 0}
+        self.candidates = RollingStats(300)
         self.cycle = RollingStats(300)
         self.first_decision: float | None = None  # monotonic times of the first and the latest decision
         self.last_decision = 0.0
@@ -101,10 +148,23 @@ class PlannerNode(Node):
         self.create_timer(0.001, self.decide)
         self.create_timer(1.0, self.publish_diagnostics)
 
+    def _sequence(self, p: dict[str, Any]) -> DSSSequence | HASSequence:
+        planner = SequencePlanner(
+            np.random.default_rng(p["seed"]),
+            budget_s=p["budget_ms"] / 1e3,
+            max_accel=p["action_magnitude"],
+            failure_cost=p["failure_cost"],
+        )
+        if self.kind == "dss":
+            return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])
+        return HASSequence(planner, chi2_scale(p["has_confidence"]), p["reflex_ticks"])
+
     def warm_up(self) -> None:
         """Compile (or load) the rollout kernels before the episode, so that the first plan is not late."""
         here, target = np.array([600.0, 500.0]), np.array([550.0, 500.0])
-        if self.kind == "has":
+        if self.sequence is not None:
+            self._warm_up_sequence(here, target)
+        elif self.kind == "has":
             self.mc.plan_has(
                 here, np.zeros(2), target, 10.0, np.tile([0.0, 0.0, 1.0, 1.0, 0.0], (self.p["horizon"], 1))
             )
@@ -114,11 +174,24 @@ class PlannerNode(Node):
             )
             self.mc.plan_dss(here, np.zeros(2), target, 10.0, swarm, 6.0)
 
+    def _warm_up_sequence(self, here: np.ndarray, target: np.ndarray) -> None:
+        """One cycle of the sequence search on a small made-up swarm, then a fresh search state."""
+        defenders = here + np.array([[-20.0, 0.0], [-20.0, 8.0]])
+        world = WorldArrays(0, 0, defenders, np.zeros((2, 2)), here, np.zeros(2), target, 10.0, 6.0)
+        if self.kind == "dss":
+            self.sequence.plan(world, BoidsParams().as_array(), target[None], 0, None)
+        else:
+            self.sequence.plan(world, 0, np.tile([530.0, 500.0, 20.0, 10.0, 0.0], (10, 1)), 10**6, None)
+        self.sequence = self._sequence(self.p)
+
     def on_state(self, msg: Any) -> None:
         try:
             self.state = unpack_world_state(msg)
         except MalformedMessageError:
             self.counts["states_dropped"] += 1
+            return
+        if self.sequence is not None:
+            self.sequence.observe(self.state.tick, self.state.defender_pos)
 
     def on_status(self, msg: Any) -> None:
         self.phase = msg.phase
@@ -146,12 +219,16 @@ class PlannerNode(Node):
             return
         self.counts["decisions"] += 1
         self.cycle.add((time.perf_counter() - t0) * 1e3)
+        if self.last_plan is not None:
+            self.candidates.add(self.last_plan.candidates)
         self.last_decision = time.monotonic()
         if self.first_decision is None:
             self.first_decision = self.last_decision
 
     def plan(self, world: Any) -> np.ndarray:
         model = self.model
+        if self.sequence is not None and model is not None:
+            return self.plan_sequence(world, model)
         if self.kind == "naive_flee":
             return flee_accel(world.attacker_pos, world.target, world.defender_pos)
         if self.kind == "naive" or model is None or world.tick - model["tick"] > self.p["stale_ticks"]:
@@ -187,6 +264,17 @@ class PlannerNode(Node):
             )
         return plan.action
 
+    def plan_sequence(self, world: Any, model: dict[str, Any]) -> np.ndarray:
+        """One cycle of the sequence search (``search:=cem``) on the newest model output."""
+        if self.kind == "has":
+            plan = self.sequence.plan(world, model["tick"], model["forecast"], self.p["stale_ticks"], time.perf_counter)
+        else:
+            plan = self.sequence.plan(
+                world, model["params"].as_array(), model["waypoints"], model["current"], time.perf_counter
+            )
+        self.last_plan = plan
+        return plan.action
+
     def publish_diagnostics(self) -> None:
         span = self.last_decision - self.first_decision if self.first_decision is not None else 0.0
         values = {
@@ -195,9 +283,27 @@ class PlannerNode(Node):
             "decisions_per_s": (self.counts["decisions"] - 1) / span if span > 0 else 0.0,
             **self.cycle.summary("cycle_ms"),
         }
+        if self.sequence is not None:
+            values.update(self._sequence_diagnostics())
         level = WARN if self.counts["naive_fallbacks"] or self.counts["states_dropped"] else OK
         stamp = self.state.stamp_ns if self.state is not None else 0
         self.diag_pub.publish(diagnostic_array(stamp, f"planner: {self.kind}", values, level))
+
+    def _sequence_diagnostics(self) -> dict[str, Any]:
+        plan = self.last_plan
+        values: dict[str, Any] = {"search": "cem", **self.candidates.summary("candidates")}
+        if self.kind == "has":
+            values["stale_forecasts"] = self.sequence.stale_
+        if plan is not None:
+            values.update(
+                predicted_clearance_px=plan.clearance if np.isfinite(plan.clearance) else -1.0,
+                predicted_ticks_to_target=plan.ticks_to_target if plan.ticks_to_target is not None else -1,
+                predicted_capture_probability=plan.capture_probability,
+                rounds=plan.rounds,
+                rescored=plan.rescored,
+            )
+        values.update({f"forecast_error_px.lag_{lag}": e for lag, e in sorted(self.sequence.audit.error_.items())})
+        return values
 
 
 def _forecast(msg: Any) -> dict[str, Any]:

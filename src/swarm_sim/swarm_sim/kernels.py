@@ -340,3 +340,23 @@ def simulate_defenders(pos, vel, wp_index, waypoints, params, ticks, waypoint_ra
             _tick_world(b, pos, vel, wp_index, waypoints, params, att, att_v, att_a, False, waypoint_radius, work)
             if (t + 1) % every == 0:
                 out[(t + 1) // every - 1, b] = pos[b]
+
+
+@nb.njit(cache=True, parallel=True)
+def simulate_with_attacker(pos, vel, wp_index, waypoints, params, att_pos, att_vel, att_accels, waypoint_radius, out):
+    """Advance B worlds in place with the attacker on a prescribed course and the defenders counting it as a
+    flock-mate; ``att_accels`` (T, B, 2) is the attacker's acceleration at each tick (already clipped) and
+    ``out`` (T, B, N, 2) receives the defender positions after every tick.
+
+    This is the interaction-aware forecast of a candidate plan: the same tick as the world's, so the
+    defenders' pull towards (cohesion, alignment) and push away from (separation) the attacker are those of
+    the real swarm. Worlds run in parallel on numba's threads; results do not depend on the thread count.
+    """
+    batch, n = pos.shape[0], pos.shape[1]
+    for b in nb.prange(batch):
+        work = _workspace(n)
+        for t in range(att_accels.shape[0]):
+            _tick_world(
+                b, pos, vel, wp_index, waypoints, params, att_pos, att_vel, att_accels[t], True, waypoint_radius, work
+            )
+            out[t, b] = pos[b]

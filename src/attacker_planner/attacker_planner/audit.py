@@ -1,0 +1,84 @@
+"""The model's own forecast error by lookahead, measured on-line against what the swarm then did (the margin
+of the sequence planner's clearance term; beyond the paper).
+
+Every ``every`` ticks a snapshot of the forecast the planner used is kept; when the swarm is observed
+``lag`` ticks after a snapshot, for each lag of ``lags``, the forecast's error at that lag is measured and
+folded into a running estimate (exponential moving average). The error is model-specific:
+
+- DSS (:func:`defender_error`): the ``quantile`` of the distance from each observed defender to the nearest
+  forecast defender, so the forecast swarm's members, not their identities, count;
+- HAS (:func:`ellipse_error`): the ``quantile`` of how far observed defenders lie outside the forecast
+  ellipse (0 inside): the coverage HAS's past forecasts achieved, in pixels.
+
+Before any measurement, the estimate is ``prior_per_tick`` px per tick of lookahead.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+ErrorFn = Callable[[np.ndarray, np.ndarray], float]
+
+
+def defender_error(forecast: np.ndarray, observed: np.ndarray, quantile: float = 0.9) -> float:
+    """Quantile of the distance from each observed defender (N, 2) to the nearest forecast one (M, 2)."""
+    if len(observed) == 0 or len(forecast) == 0:
+        return 0.0
+    distances, _ = cKDTree(forecast).query(observed)
+    return float(np.quantile(distances, quantile))
+
+
+def ellipse_error(forecast: np.ndarray, observed: np.ndarray, quantile: float = 0.95) -> float:
+    """Quantile of the radial distance of observed defenders outside a forecast ellipse (xc, yc, a, b, θ)."""
+    if len(observed) == 0:
+        return 0.0
+    xc, yc, a, b, theta = forecast
+    d = observed - (xc, yc)
+    c, s = np.cos(theta), np.sin(theta)
+    rho = np.hypot((d[:, 0] * c + d[:, 1] * s) / a, (-d[:, 0] * s + d[:, 1] * c) / b)
+    outside = np.linalg.norm(d, axis=1) * np.clip(1.0 - 1.0 / np.maximum(rho, 1e-12), 0.0, None)
+    return float(np.quantile(outside, quantile))
+
+
+@dataclass
+class ForecastAudit:
+    """Running forecast error (px) at each lag of ``lags``; ``margin(ticks)`` interpolates it per tick."""
+
+    error_fn: ErrorFn
+    lags: tuple[int, ...] = (10, 30, 60, 120, 240)
+    every: int = 15
+    smoothing: float = 0.1
+    prior_per_tick: float = 0.05
+    snapshots_: deque = field(default_factory=deque)
+    error_: dict[int, float] = field(default_factory=dict)
+    measurements_: int = 0
+
+    def record(self, tick: int, forecast: np.ndarray) -> None:
+        """Keep ``forecast`` (indexed by lag - 1) made at ``tick``, every ``every`` ticks."""
+        if self.snapshots_ and tick - self.snapshots_[-1][0] < self.every:
+            return
+        self.snapshots_.append((tick, forecast[: max(self.lags)].copy()))
+        while self.snapshots_ and tick - self.snapshots_[0][0] > max(self.lags):
+            self.snapshots_.popleft()
+
+    def observe(self, tick: int, defenders: np.ndarray) -> None:
+        """Measure every kept snapshot that is exactly one of ``lags`` ticks old."""
+        for made, forecast in self.snapshots_:
+            lag = tick - made
+            if lag in self.lags and lag <= len(forecast):
+                error = self.error_fn(forecast[lag - 1], defenders)
+                old = self.error_.get(lag)
+                self.error_[lag] = error if old is None else old + self.smoothing * (error - old)
+                self.measurements_ += 1
+
+    def margin(self, ticks: int) -> np.ndarray:
+        """Estimated error at lookahead 1..``ticks``, non-decreasing (linear between measured lags, the prior
+        slope where none is measured yet)."""
+        lags = np.array([0, *self.lags], dtype=np.float64)
+        values = np.array([0.0, *(self.error_.get(lag, self.prior_per_tick * lag) for lag in self.lags)])
+        return np.maximum.accumulate(np.interp(np.arange(1, ticks + 1), lags, values))

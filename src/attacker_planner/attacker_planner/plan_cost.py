@@ -1,0 +1,131 @@
+"""The sequence planner's cost: time to target plus the price of the risk taken (beyond the paper's binary
+"collided / distance" reward, section 3.3).
+
+A rollout that reaches the target after T ticks costs T; one that does not costs H + (its final distance) /
+(the attacker's top speed), an optimistic time to go. The risk is the expected number of captures on the way,
+E = Σ_t γ^t·h_t over the ticks before the target, priced as ``failure_cost``·(1 - exp(-E)) ticks (the chance of
+being caught at least once, times what being caught costs). The per-tick hazard h_t comes from the model:
+
+- DSS (:class:`DefenderHazard`): clearance c_t to the nearest forecast defender; with σ_t the forecast's
+  measured error at that lookahead, h_t = exp(-(c_t - r)²/(2σ_t²)) for c_t > r (capture radius), 1 within it.
+  Rollouts that come near the swarm can be re-scored on an interaction-aware forecast (the defenders see the
+  attacker on that rollout's own path).
+- HAS (:class:`EllipseHazard`): the expected defenders met under the forecast ellipse, widened by its measured
+  error, plus the same clearance hazard against the currently observed defenders, extrapolated at constant
+  velocity, for the first ``reflex_ticks`` ticks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from attacker_planner.clearance import clearance, ellipse_encounters, swarm_grids
+
+TOP_SPEED = 2.2
+"""px per tick of an attacker at full speed (two moves of limit(v, 1) + 0.1 per tick)."""
+
+
+def clearance_hazard(c: np.ndarray, capture_radius: float, sigma: np.ndarray) -> np.ndarray:
+    """Chance per tick that a defender predicted ``c`` px away is within ``capture_radius`` (σ: error, px)."""
+    gap = np.maximum(c - capture_radius, 0.0)
+    return np.exp(-0.5 * (gap / sigma[: len(c), None]) ** 2)
+
+
+def time_to_go(paths: np.ndarray, target: np.ndarray, reach_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """(cost in ticks, reach tick or H) of each rollout of ``paths`` (H, V, 2)."""
+    d2 = np.sum((paths - target) ** 2, axis=2)
+    inside = d2 <= reach_radius**2
+    reach = np.where(inside.any(axis=0), inside.argmax(axis=0), paths.shape[0])
+    final = np.sqrt(d2[-1])
+    return np.where(reach < paths.shape[0], reach + 1.0, paths.shape[0] + final / TOP_SPEED), reach
+
+
+def expected_captures(hazard: np.ndarray, reach: np.ndarray, discount: float) -> np.ndarray:
+    """E = Σ_{t <= reach} γ^t·h_t per rollout; hazard (H, V)."""
+    ticks = np.arange(hazard.shape[0])[:, None]
+    weights = np.where(ticks <= reach[None, :], discount ** ticks.astype(np.float64), 0.0)
+    return np.sum(hazard * weights, axis=0)
+
+
+@dataclass
+class DefenderHazard:
+    """DSS: hazard from the clearance to the forecast defenders (H, N, 2) of ticks 1..H.
+
+    ``interaction(accels)`` (optional) re-simulates the swarm with the attacker applying ``accels`` (T, k, 2)
+    and returns the defenders (T, k, N, 2); rollouts that pass within ``interaction_radius`` px of the
+    forecast swarm in its first T ticks are then re-scored on it (:meth:`interacting`, :meth:`rescore`).
+    """
+
+    forecast: np.ndarray
+    sigma: np.ndarray
+    capture_radius: float
+    cap: float = 80.0
+    interaction: Callable[[np.ndarray], np.ndarray] | None = None
+    interaction_ticks: int = 90
+    interaction_radius: float = 70.0
+    grids_: object = field(init=False, repr=False)
+    last_clearance_: np.ndarray | None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        self.grids_ = swarm_grids(self.forecast, self.cap)
+
+    def __call__(self, paths: np.ndarray) -> np.ndarray:
+        self.last_clearance_ = clearance(paths, self.grids_, self.cap)
+        return clearance_hazard(self.last_clearance_, self.capture_radius, self.sigma)
+
+    def interacting(self) -> np.ndarray:
+        """Which rollouts of the last call come within ``interaction_radius`` of the swarm early enough."""
+        if self.interaction is None or self.last_clearance_ is None:
+            return np.zeros(0 if self.last_clearance_ is None else self.last_clearance_.shape[1], dtype=bool)
+        early = self.last_clearance_[: self.interaction_ticks]
+        return early.min(axis=0) < self.interaction_radius
+
+    def rescore(self, paths: np.ndarray, accels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(hazard (H, k), clearance (H, k)) of k rollouts whose first ticks use the interaction-aware swarm."""
+        base = clearance(paths, self.grids_, self.cap)
+        ticks = min(self.interaction_ticks, paths.shape[0])
+        swarm = self.interaction(np.ascontiguousarray(accels[:ticks]))
+        for i in range(paths.shape[1]):
+            own = swarm_grids(swarm[:, i], self.cap)
+            base[:ticks, i] = clearance(paths[:ticks, i : i + 1], own, self.cap)[:, 0]
+        return clearance_hazard(base, self.capture_radius, self.sigma), base
+
+
+@dataclass
+class EllipseHazard:
+    """HAS: expected defenders met under the forecast ellipses (H, 5), widened by the measured error (H,),
+    plus the clearance hazard against the observed defenders extrapolated for ``reflex_ticks``."""
+
+    ellipses: np.ndarray
+    inflation: np.ndarray
+    defenders: int
+    c_prime: float
+    capture_radius: float
+    observed_pos: np.ndarray
+    observed_vel: np.ndarray
+    reflex_ticks: int = 30
+    reflex_sigma: float = 0.5
+    reflex_sigma_per_tick: float = 0.15
+    cap: float = 80.0
+    grids_: object = field(init=False, repr=False)
+    last_clearance_: np.ndarray | None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        ticks = np.arange(1, self.reflex_ticks + 1)[:, None, None]
+        # each tick a defender moves two half-steps: about twice its velocity
+        self.grids_ = swarm_grids(self.observed_pos[None] + 2.0 * ticks * self.observed_vel[None], self.cap)
+
+    def __call__(self, paths: np.ndarray) -> np.ndarray:
+        hazard = ellipse_encounters(
+            paths, self.ellipses[: len(paths)], self.defenders, self.c_prime, self.capture_radius, self.inflation
+        )
+        near = min(self.reflex_ticks, len(paths))
+        if near:
+            c = clearance(paths[:near], self.grids_, self.cap)
+            sigma = self.reflex_sigma + self.reflex_sigma_per_tick * np.arange(near)
+            hazard[:near] = np.maximum(hazard[:near], clearance_hazard(c, self.capture_radius, sigma))
+            self.last_clearance_ = c
+        return hazard

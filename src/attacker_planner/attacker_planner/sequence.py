@@ -1,0 +1,200 @@
+"""The sequence planner (``search:=cem``): plans that can wait, weave and time their way through the swarm
+(beyond the paper's constant-action Monte Carlo, section 3.3, which stays as ``search:=paper``).
+
+A plan is K velocity commands held for the segments of ``durations`` (short first, longer later), tracked
+with the attacker's real kinematics (:mod:`attacker_planner.tracking`): a zero command brakes and holds a
+loiter point. Each cycle is an anytime cross-entropy search:
+
+1. the first round samples around the previous cycle's best plan shifted by the ticks that passed (warm
+   start), plus fixed families: full speed to the target, holding, waiting 1..K segments then going, and
+   full speed at ±30°, ±60°, ±90° off the target bearing and away from it;
+2. every round scores its candidates (:mod:`attacker_planner.plan_cost`: time to target plus the price of the
+   expected captures), refits a Gaussian to the best ``elite`` and samples the next round from it;
+3. rounds stop at ``budget_s`` on the injected clock (or ``max_rounds``); the best plan so far is always there;
+4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
+   swarm are re-scored on a swarm that sees the attacker on their own path, best first, within the budget;
+   near candidates that were not re-scored cannot be chosen while a checked one exists.
+
+Deterministic for a seeded generator and a fixed number of rounds; no clock is read unless one is given.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from attacker_planner.plan_cost import expected_captures, time_to_go
+from attacker_planner.tracking import segment_ends, track_commands
+
+Hazard = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class SequencePlan:
+    """The chosen plan: its first acceleration, per-tick commands and path, and what the cost predicted."""
+
+    action: np.ndarray
+    cost: float
+    commands: np.ndarray
+    path: np.ndarray
+    ticks_to_target: int | None
+    capture_probability: float
+    clearance: float
+    candidates: int
+    rounds: int
+    rescored: int
+
+
+@dataclass
+class SequencePlanner:
+    """Anytime cross-entropy search over piecewise-constant velocity commands (module docstring)."""
+
+    rng: np.random.Generator
+    durations: tuple[int, ...] = (6, 6, 12, 12, 24, 36, 48, 96)
+    samples: int = 48
+    elite: int = 6
+    max_rounds: int = 8
+    budget_s: float = 0.012
+    max_accel: float = 0.1
+    drive_speed: float = 1.0
+    init_std: float = 0.35
+    min_std: float = 0.03
+    failure_cost: float = 3000.0
+    discount: float = 0.995
+    reach_margin: float = 2.0
+    best_: np.ndarray | None = field(default=None, init=False)
+    best_tick_: int = field(default=-1, init=False)
+
+    def __post_init__(self) -> None:
+        self.ends_ = segment_ends(self.durations)
+        self.starts_ = np.concatenate([[0], self.ends_[:-1]])
+
+    @property
+    def horizon(self) -> int:
+        return int(self.ends_[-1])
+
+    @property
+    def speed(self) -> float:
+        return self.drive_speed + self.max_accel
+
+    def _clip(self, commands: np.ndarray) -> np.ndarray:
+        norm = np.linalg.norm(commands, axis=-1, keepdims=True)
+        return commands * np.minimum(1.0, self.speed / np.maximum(norm, 1e-12))
+
+    def _families(self, bearing: float) -> np.ndarray:
+        """Fixed candidates (F, K, 2): go, hold, wait k segments then go, go at angles off the bearing."""
+        k = len(self.durations)
+        go = self.speed * np.array([math.cos(bearing), math.sin(bearing)])
+        plans = [np.tile(go, (k, 1)), np.zeros((k, 2))]
+        for wait in range(1, k):
+            plan = np.tile(go, (k, 1))
+            plan[:wait] = 0.0
+            plans.append(plan)
+        for off in (30, -30, 60, -60, 90, -90, 180):
+            angle = bearing + math.radians(off)
+            plans.append(np.tile(self.speed * np.array([math.cos(angle), math.sin(angle)]), (k, 1)))
+        return np.array(plans)
+
+    def _warm(self, tick: int) -> np.ndarray | None:
+        """The previous best plan's per-tick commands shifted by the ticks that passed, per segment."""
+        if self.best_ is None or tick < self.best_tick_:
+            return None
+        shift = tick - self.best_tick_
+        if shift >= len(self.best_):
+            return None
+        per_tick = np.concatenate([self.best_[shift:], np.repeat(self.best_[-1:], shift, axis=0)])
+        return per_tick[self.starts_]
+
+    def _score(self, commands, pos, vel, target, reach_radius, hazard: Hazard):
+        paths, accels = track_commands(pos, vel, commands, self.ends_, self.drive_speed, self.max_accel)
+        ticks, reach = time_to_go(paths, target, reach_radius)
+        h = hazard(paths)
+        captures = expected_captures(h, reach, self.discount)
+        return ticks + self.failure_cost * -np.expm1(-captures), paths, accels, reach, captures
+
+    def plan(
+        self,
+        tick: int,
+        attacker_pos: np.ndarray,
+        attacker_vel: np.ndarray,
+        target: np.ndarray,
+        target_radius: float,
+        hazard: Hazard,
+        clock: Callable[[], float] | None = None,
+    ) -> SequencePlan:
+        """The best plan from the attacker's state at ``tick`` against ``hazard`` (see the module docstring)."""
+        started = clock() if clock is not None else 0.0
+        pos, vel = np.asarray(attacker_pos, float), np.asarray(attacker_vel, float)
+        target = np.asarray(target, float)
+        reach_radius = max(target_radius - self.reach_margin, 0.5 * target_radius)
+        to_target = target - pos
+        bearing = math.atan2(to_target[1], to_target[0])
+        fixed = self._families(bearing)
+        warm = self._warm(tick)
+        mean = warm if warm is not None else fixed[0]
+        std = np.full_like(mean, self.init_std)
+        pool: list[tuple] = []
+        rounds = 0
+        while True:
+            noise = self.rng.standard_normal((self.samples, *mean.shape))
+            drawn = self._clip(mean + std * noise)
+            seeds = [mean[None]] if rounds else [fixed, *(() if warm is None else (warm[None],))]
+            if pool:
+                seeds.append(pool[0][1][None])
+            commands = np.ascontiguousarray(np.concatenate([*seeds, drawn]))
+            cost, paths, accels, reach, captures = self._score(commands, pos, vel, target, reach_radius, hazard)
+            near = hazard.interacting() if hasattr(hazard, "interacting") else np.zeros(len(cost), bool)
+            for i in np.argsort(cost)[: self.elite]:
+                pool.append((cost[i], commands[i], paths[:, i], accels[:, i], reach[i], captures[i], near[i]))
+            pool.sort(key=lambda item: item[0])
+            del pool[2 * self.elite :]
+            rounds += 1
+            elite = np.array([item[1] for item in pool[: self.elite]])
+            mean = elite.mean(axis=0)
+            std = np.maximum(elite.std(axis=0), self.min_std)
+            if rounds >= self.max_rounds or (clock is not None and clock() - started >= self.budget_s):
+                break
+        chosen, rescored = self._rescore(pool, pos, vel, target, reach_radius, hazard, clock, started)
+        cost_, commands, path, accels, reach, captures, _ = chosen
+        per_tick = np.repeat(commands, self.durations, axis=0)
+        self.best_, self.best_tick_ = per_tick, tick
+        c = hazard.last_clearance_ if getattr(hazard, "last_clearance_", None) is not None else None
+        return SequencePlan(
+            action=accels[0].copy(),
+            cost=float(cost_),
+            commands=per_tick,
+            path=path,
+            ticks_to_target=int(reach) + 1 if reach < self.horizon else None,
+            capture_probability=float(-np.expm1(-captures)),
+            clearance=self._clearance_of(path, reach, hazard) if c is not None else math.inf,
+            candidates=rounds * self.samples + len(fixed),
+            rounds=rounds,
+            rescored=rescored,
+        )
+
+    def _rescore(self, pool, pos, vel, target, reach_radius, hazard, clock, started):
+        """Re-score the best near candidates on the interaction-aware forecast, best first, within the budget."""
+        if not hasattr(hazard, "rescore") or not any(item[6] for item in pool):
+            return pool[0], 0
+        checked, rescored = [], 0
+        for item in pool:
+            if not item[6]:
+                checked.append(item)
+                continue
+            if rescored and clock is not None and clock() - started >= self.budget_s:
+                continue
+            h, _ = hazard.rescore(item[2][:, None], item[3][:, None])
+            captures = expected_captures(h, np.array([item[4]]), self.discount)[0]
+            ticks = item[0] - self.failure_cost * -math.expm1(-item[5])
+            checked.append((ticks + self.failure_cost * -math.expm1(-captures), *item[1:5], captures, True))
+            rescored += 1
+        return min(checked, key=lambda item: item[0]), rescored
+
+    def _clearance_of(self, path, reach, hazard) -> float:
+        """The chosen path's smallest clearance to the model's swarm before it reaches the target (px)."""
+        hazard(path[:, None])
+        c = hazard.last_clearance_
+        return float(c[: int(reach) + 1].min()) if c is not None and len(c) else math.inf

@@ -1,0 +1,155 @@
+"""What the sequence planner (:mod:`attacker_planner.sequence`) needs from each swarm model, kept between
+cycles: the forecast, its measured error by lookahead (:mod:`attacker_planner.audit`) and the hazard built
+from them (:mod:`attacker_planner.plan_cost`). Pure: the node passes states, model outputs and a clock.
+
+- :class:`DSSSequence`: the estimated swarm simulated without the attacker (shared by all candidates,
+  :class:`~attacker_planner.swarm_forecast.SwarmForecast`) and, for the candidates that come near it, the
+  swarm re-simulated from the newest state with the attacker on the candidate's own path (the defenders count
+  it as a flock-mate, as the real ones do).
+- :class:`HASSequence`: the newest ellipse forecast, shifted to the current tick however old it is (a late
+  forecast is counted, never replaced by naive), widened by its measured error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error
+from attacker_planner.plan_cost import DefenderHazard, EllipseHazard
+from attacker_planner.sequence import SequencePlan, SequencePlanner
+from attacker_planner.swarm_forecast import SwarmForecast
+from swarm_sim import kernels
+
+BASE_SIGMA = 0.3
+"""px of position error assumed even at lookahead 0 (the forecast's error is measured on top of it)."""
+
+
+def interaction_forecast(
+    defender_pos: np.ndarray,
+    defender_vel: np.ndarray,
+    current_waypoint: int,
+    waypoints: np.ndarray,
+    params: np.ndarray,
+    attacker_pos: np.ndarray,
+    attacker_vel: np.ndarray,
+    accels: np.ndarray,
+    waypoint_radius: float = 5.0,
+) -> np.ndarray:
+    """Defender positions (T, k, N, 2) of k worlds from one state, the attacker applying ``accels`` (T, k, 2)
+    in world k and the defenders seeing it (:func:`swarm_sim.kernels.simulate_with_attacker`)."""
+    ticks, k = accels.shape[0], accels.shape[1]
+    pos = np.repeat(np.asarray(defender_pos, np.float64)[None], k, axis=0)
+    vel = np.repeat(np.asarray(defender_vel, np.float64)[None], k, axis=0)
+    out = np.empty((ticks, k, *pos.shape[1:]))
+    kernels.simulate_with_attacker(
+        pos,
+        vel,
+        np.full(k, current_waypoint, dtype=np.int64),
+        np.asarray(waypoints, np.float64),
+        np.repeat(np.asarray(params, np.float64)[None], k, axis=0),
+        np.repeat(np.asarray(attacker_pos, np.float64)[None], k, axis=0),
+        np.repeat(np.asarray(attacker_vel, np.float64)[None], k, axis=0),
+        np.ascontiguousarray(accels, dtype=np.float64),
+        waypoint_radius,
+        out,
+    )
+    return out
+
+
+@dataclass
+class DSSSequence:
+    """Sequence planning on a DSS estimate (params, waypoints, current waypoint index)."""
+
+    planner: SequencePlanner
+    interaction: bool = True
+    interaction_ticks: int = 90
+    reanchor_ticks: int = 60
+    chunk: int = 40
+    forecast: SwarmForecast = field(init=False)
+    audit: ForecastAudit = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.forecast = SwarmForecast(self.planner.horizon, self.reanchor_ticks, chunk=self.chunk)
+        self.audit = ForecastAudit(defender_error)
+
+    def observe(self, tick: int, defender_pos: np.ndarray) -> None:
+        """Measure the forecasts made earlier against the swarm observed at ``tick``."""
+        self.audit.observe(tick, defender_pos)
+
+    def plan(self, world: Any, params: np.ndarray, waypoints: np.ndarray, current: int, clock: Callable | None):
+        defenders = self.forecast.positions(
+            world.tick, world.defender_pos, world.defender_vel, current, waypoints, params
+        )
+        self.audit.record(world.tick, defenders)
+
+        def resimulate(accels: np.ndarray) -> np.ndarray:
+            return interaction_forecast(
+                world.defender_pos,
+                world.defender_vel,
+                current,
+                waypoints,
+                params,
+                world.attacker_pos,
+                world.attacker_vel,
+                accels,
+                self.forecast.waypoint_radius,
+            )
+
+        hazard = DefenderHazard(
+            defenders,
+            BASE_SIGMA + self.audit.margin(self.planner.horizon),
+            world.capture_radius,
+            interaction=resimulate if self.interaction and len(world.defender_pos) else None,
+            interaction_ticks=self.interaction_ticks,
+        )
+        return self.planner.plan(
+            world.tick, world.attacker_pos, world.attacker_vel, world.target, world.target_radius, hazard, clock
+        )
+
+
+@dataclass
+class HASSequence:
+    """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1)."""
+
+    planner: SequencePlanner
+    c_prime: float
+    reflex_ticks: int = 30
+    audit: ForecastAudit = field(init=False)
+    stale_: int = 0
+
+    def __post_init__(self) -> None:
+        self.audit = ForecastAudit(ellipse_error)
+
+    def observe(self, tick: int, defender_pos: np.ndarray) -> None:
+        self.audit.observe(tick, defender_pos)
+
+    def ellipses(self, tick: int, source_tick: int, forecast: np.ndarray) -> np.ndarray:
+        """The forecast's ellipses for ticks tick+1 .. tick+H (the last one held beyond its end)."""
+        ahead = tick - source_tick
+        index = np.clip(np.arange(ahead, ahead + self.planner.horizon), 0, len(forecast) - 1)
+        return forecast[index]
+
+    def plan(
+        self, world: Any, source_tick: int, forecast: np.ndarray, stale_ticks: int, clock: Callable | None
+    ) -> SequencePlan:
+        if world.tick - source_tick > stale_ticks:
+            self.stale_ += 1
+        ellipses = self.ellipses(world.tick, source_tick, forecast)
+        self.audit.record(world.tick, ellipses)
+        hazard = EllipseHazard(
+            ellipses,
+            self.audit.margin(self.planner.horizon),
+            len(world.defender_pos),
+            self.c_prime,
+            world.capture_radius,
+            world.defender_pos,
+            world.defender_vel,
+            reflex_ticks=self.reflex_ticks,
+        )
+        return self.planner.plan(
+            world.tick, world.attacker_pos, world.attacker_vel, world.target, world.target_radius, hazard, clock
+        )
