@@ -89,7 +89,7 @@ PARAMETERS = (
         120,
         ParameterDescriptor("model output older than this: naive (paper search) or counted (cem)", from_value=1),
     ),
-    ParameterSpec("budget_ms", 12.0, ParameterDescriptor("cem: wall-clock budget of one plan cycle", from_value=0.0)),
+    ParameterSpec("budget_ms", 9.0, ParameterDescriptor("cem: wall-clock budget of one plan cycle", from_value=0.0)),
     ParameterSpec(
         "failure_cost", 3000.0, ParameterDescriptor("cem: ticks a capture costs (the risk's price)", from_value=0.0)
     ),

@@ -11,6 +11,10 @@ loiter point. Each cycle is an anytime cross-entropy search:
 2. every round scores its candidates (:mod:`attacker_planner.plan_cost`: time to target plus the price of the
    expected captures), refits a Gaussian to the best ``elite`` and samples the next round from it;
 3. rounds stop at ``budget_s`` on the injected clock (or ``max_rounds``); the best plan so far is always there;
+   a plan that does not reach the target within the horizon still has to get there later: its cost adds the
+   risk of the opportunities seen lately (the ``patience_quantile`` of the best reaching plan's capture
+   probability over the last ``patience_ticks``), so the attacker waits for a gap that is better than usual,
+   not for one that never comes;
 4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
    swarm are re-scored on a swarm that sees the attacker on their own path, best first, within the budget;
    near candidates that were not re-scored cannot be chosen while a checked one exists.
@@ -21,6 +25,7 @@ Deterministic for a seeded generator and a fixed number of rounds; no clock is r
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -57,7 +62,7 @@ class SequencePlanner:
     samples: int = 48
     elite: int = 6
     max_rounds: int = 8
-    budget_s: float = 0.012
+    budget_s: float = 0.009
     max_accel: float = 0.1
     drive_speed: float = 1.0
     init_std: float = 0.35
@@ -65,8 +70,11 @@ class SequencePlanner:
     failure_cost: float = 3000.0
     discount: float = 0.995
     reach_margin: float = 2.0
+    patience_quantile: float = 0.25
+    patience_ticks: int = 900
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
+    openings_: deque = field(default_factory=deque, init=False)
 
     def __post_init__(self) -> None:
         self.ends_ = segment_ends(self.durations)
@@ -108,11 +116,21 @@ class SequencePlanner:
         per_tick = np.concatenate([self.best_[shift:], np.repeat(self.best_[-1:], shift, axis=0)])
         return per_tick[self.starts_]
 
-    def _score(self, commands, pos, vel, target, reach_radius, hazard: Hazard):
+    def later_risk(self, tick: int) -> float:
+        """The capture probability a plan that has not reached the target still faces (module docstring)."""
+        while self.openings_ and tick - self.openings_[0][0] > self.patience_ticks:
+            self.openings_.popleft()
+        if not self.openings_:
+            return 0.0
+        return float(np.quantile([p for _, p in self.openings_], self.patience_quantile))
+
+    def _score(self, commands, pos, vel, target, reach_radius, hazard: Hazard, later: float):
         paths, accels = track_commands(pos, vel, commands, self.ends_, self.drive_speed, self.max_accel)
         ticks, reach = time_to_go(paths, target, reach_radius)
         h = hazard(paths)
         captures = expected_captures(h, reach, self.discount)
+        # not there yet: survive this plan, then take the usual risk of getting in
+        captures = np.where(reach < paths.shape[0], captures, captures - math.log1p(-min(later, 1.0 - 1e-12)))
         return ticks + self.failure_cost * -np.expm1(-captures), paths, accels, reach, captures
 
     def plan(
@@ -138,6 +156,8 @@ class SequencePlanner:
         std = np.full_like(mean, self.init_std)
         pool: list[tuple] = []
         rounds = 0
+        later = self.later_risk(tick)
+        opening = math.inf
         while True:
             noise = self.rng.standard_normal((self.samples, *mean.shape))
             drawn = self._clip(mean + std * noise)
@@ -145,7 +165,10 @@ class SequencePlanner:
             if pool:
                 seeds.append(pool[0][1][None])
             commands = np.ascontiguousarray(np.concatenate([*seeds, drawn]))
-            cost, paths, accels, reach, captures = self._score(commands, pos, vel, target, reach_radius, hazard)
+            cost, paths, accels, reach, captures = self._score(commands, pos, vel, target, reach_radius, hazard, later)
+            reaching = reach < self.horizon
+            if reaching.any():
+                opening = min(opening, float(captures[reaching].min()))
             near = hazard.interacting() if hasattr(hazard, "interacting") else np.zeros(len(cost), bool)
             for i in np.argsort(cost)[: self.elite]:
                 pool.append((cost[i], commands[i], paths[:, i], accels[:, i], reach[i], captures[i], near[i]))
@@ -157,7 +180,9 @@ class SequencePlanner:
             std = np.maximum(elite.std(axis=0), self.min_std)
             if rounds >= self.max_rounds or (clock is not None and clock() - started >= self.budget_s):
                 break
-        chosen, rescored = self._rescore(pool, pos, vel, target, reach_radius, hazard, clock, started)
+        chosen, rescored = self._rescore(pool, hazard, later, clock, started)
+        if math.isfinite(opening):
+            self.openings_.append((tick, -math.expm1(-opening)))
         cost_, commands, path, accels, reach, captures, _ = chosen
         per_tick = np.repeat(commands, self.durations, axis=0)
         self.best_, self.best_tick_ = per_tick, tick
@@ -175,7 +200,7 @@ class SequencePlanner:
             rescored=rescored,
         )
 
-    def _rescore(self, pool, pos, vel, target, reach_radius, hazard, clock, started):
+    def _rescore(self, pool, hazard, later, clock, started):
         """Re-score the best near candidates on the interaction-aware forecast, best first, within the budget."""
         if not hasattr(hazard, "rescore") or not any(item[6] for item in pool):
             return pool[0], 0
@@ -188,6 +213,8 @@ class SequencePlanner:
                 continue
             h, _ = hazard.rescore(item[2][:, None], item[3][:, None])
             captures = expected_captures(h, np.array([item[4]]), self.discount)[0]
+            if item[4] >= self.horizon:
+                captures -= math.log1p(-min(later, 1.0 - 1e-12))
             ticks = item[0] - self.failure_cost * -math.expm1(-item[5])
             checked.append((ticks + self.failure_cost * -math.expm1(-captures), *item[1:5], captures, True))
             rescored += 1
