@@ -11,10 +11,10 @@ loiter point. Each cycle is an anytime cross-entropy search:
 2. every round scores its candidates (:mod:`attacker_planner.plan_cost`: time to target plus the price of the
    expected captures), refits a Gaussian to the best ``elite`` and samples the next round from it;
 3. rounds stop at ``budget_s`` on the injected clock (or ``max_rounds``); the best plan so far is always there;
-   a plan that does not reach the target within the horizon still has to get there later: its cost adds the
-   risk of the opportunities seen lately (the ``patience_quantile`` of the best reaching plan's capture
-   probability over the last ``patience_ticks``), so the attacker waits for a gap that is better than usual,
-   not for one that never comes;
+   a plan that does not reach the target within the horizon still has to get there later: once the openings
+   of at least ``patience_ticks``/2 have been seen, its expected captures add those of a usual opening (the
+   ``patience_quantile`` of the best reaching plan's expected captures over the last ``patience_ticks``), so
+   the attacker waits for a gap that is better than usual, not for one that never comes;
 4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
    swarm are re-scored on a swarm that sees the attacker on their own path, best first, within the budget;
    near candidates that were not re-scored cannot be chosen while a checked one exists.
@@ -72,6 +72,7 @@ class SequencePlanner:
     reach_margin: float = 2.0
     patience_quantile: float = 0.25
     patience_ticks: int = 900
+    risk_slope: float = 0.05
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
     openings_: deque = field(default_factory=deque, init=False)
@@ -117,21 +118,25 @@ class SequencePlanner:
         return per_tick[self.starts_]
 
     def later_risk(self, tick: int) -> float:
-        """The capture probability a plan that has not reached the target still faces (module docstring)."""
+        """Expected captures a plan that has not reached the target still faces (module docstring)."""
         while self.openings_ and tick - self.openings_[0][0] > self.patience_ticks:
             self.openings_.popleft()
-        if not self.openings_:
+        if not self.openings_ or tick - self.openings_[0][0] < self.patience_ticks // 2:
             return 0.0
-        return float(np.quantile([p for _, p in self.openings_], self.patience_quantile))
+        return float(np.quantile([e for _, e in self.openings_], self.patience_quantile))
 
     def _score(self, commands, pos, vel, target, reach_radius, hazard: Hazard, later: float):
         paths, accels = track_commands(pos, vel, commands, self.ends_, self.drive_speed, self.max_accel)
         ticks, reach = time_to_go(paths, target, reach_radius)
         h = hazard(paths)
         captures = expected_captures(h, reach, self.discount)
-        # not there yet: survive this plan, then take the usual risk of getting in
-        captures = np.where(reach < paths.shape[0], captures, captures - math.log1p(-min(later, 1.0 - 1e-12)))
-        return ticks + self.failure_cost * -np.expm1(-captures), paths, accels, reach, captures
+        captures = np.where(reach < paths.shape[0], captures, captures + later)  # not there yet: the usual risk
+        return ticks + self.risk_cost(captures), paths, accels, reach, captures
+
+    def risk_cost(self, captures: np.ndarray | float) -> np.ndarray | float:
+        """Ticks that E expected captures cost: failure_cost·P(caught), plus a small share per capture so
+        that plans stay ranked where P saturates."""
+        return self.failure_cost * (-np.expm1(-captures) + self.risk_slope * captures)
 
     def plan(
         self,
@@ -182,7 +187,7 @@ class SequencePlanner:
                 break
         chosen, rescored = self._rescore(pool, hazard, later, clock, started)
         if math.isfinite(opening):
-            self.openings_.append((tick, -math.expm1(-opening)))
+            self.openings_.append((tick, opening))
         cost_, commands, path, accels, reach, captures, _ = chosen
         per_tick = np.repeat(commands, self.durations, axis=0)
         self.best_, self.best_tick_ = per_tick, tick
@@ -214,9 +219,9 @@ class SequencePlanner:
             h, _ = hazard.rescore(item[2][:, None], item[3][:, None])
             captures = expected_captures(h, np.array([item[4]]), self.discount)[0]
             if item[4] >= self.horizon:
-                captures -= math.log1p(-min(later, 1.0 - 1e-12))
-            ticks = item[0] - self.failure_cost * -math.expm1(-item[5])
-            checked.append((ticks + self.failure_cost * -math.expm1(-captures), *item[1:5], captures, True))
+                captures += later
+            ticks = item[0] - self.risk_cost(item[5])
+            checked.append((ticks + self.risk_cost(captures), *item[1:5], captures, True))
             rescored += 1
         return min(checked, key=lambda item: item[0]), rescored
 
