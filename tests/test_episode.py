@@ -307,6 +307,28 @@ def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path, waypoints, dom
     assert summary["decisions_per_s"] > 10 and summary["decisions_per_s"] == pytest.approx(measured, rel=0.2)
 
 
+@pytest.mark.parametrize(("planner", "domain"), [("dss1_cem", "97"), ("has_cem", "98")])
+def test_the_sequence_search_drives_the_attacker_with_either_model(planner, domain):
+    """search:=cem over DDS: every acting decision comes from the sequence search (no naive fallback), and its
+    diagnostics say what the plan predicts and how many candidates each cycle weighed."""
+    env = {**os.environ, "ROS_DOMAIN_ID": domain}
+    proc = cli(
+        ["run", "--planner", planner, "--scenario", "hard", "--defenders", "40", "--time-limit-s", "24", "--json"], env
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    status = summary["planner_status"]
+    assert status["search"] == "cem" and summary["naive_fallbacks"] == 0
+    assert float(status["decisions"]) > 30 and float(status["candidates_p50"]) > 48
+    assert 0.0 <= float(status["predicted_capture_probability"]) <= 1.0
+    assert float(status["predicted_clearance_px"]) >= 0.0 or float(status["predicted_clearance_px"]) == -1.0
+    assert {"predicted_ticks_to_target", "rounds", "rescored", "cycle_ms_p50"} <= set(status)
+    if planner == "has_cem":
+        assert "stale_forecasts" in status
+    else:
+        assert float(status["forecast_error_px.lag_10"]) >= 0.0
+
+
 def test_offered_qos_profiles_are_plain_rosbag2_yaml():
     import yaml
 

@@ -276,6 +276,7 @@ class Episode:
             "tick_jitter_ms_p99": number(sim, "jitter_ms_p99"),
             "tick_overruns": number(sim, "overruns"),
             "model": {k: v for k, v in model.items()},
+            "planner_status": {k: v for k, v in planner.items()},
             "record": cfg.record,
             "domain_id": self.domain_id,
             "version": __version__,

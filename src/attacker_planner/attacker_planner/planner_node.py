@@ -139,7 +139,14 @@ class PlannerNode(Node):
         self.model: Any = None
         self.phase = EpisodeStatus.PHASE_OBSERVING
         self.planned_tick = -1
-        self.counts = {"decisions": 0, "holds": 0, "naive_fallbacks": 0, "states_dropped": 0, "model_dropped": 0}
+        self.counts = {
+            "decisions": 0,
+            "holds": 0,
+            "naive_fallbacks": 0,
+            "states_dropped": 0,
+            "model_dropped": 0,
+            "no_model": 0,
+        }
         self.candidates = RollingStats(300)
         self.cycle = RollingStats(300)
         self.first_decision: float | None = None  # monotonic times of the first and the latest decision
@@ -227,7 +234,10 @@ class PlannerNode(Node):
 
     def plan(self, world: Any) -> np.ndarray:
         model = self.model
-        if self.sequence is not None and model is not None:
+        if self.sequence is not None:  # no naive fallback: without a model output yet, keep still
+            if model is None:
+                self.counts["no_model"] += 1
+                return np.zeros(2)
             return self.plan_sequence(world, model)
         if self.kind == "naive_flee":
             return flee_accel(world.attacker_pos, world.target, world.defender_pos)

@@ -1,0 +1,196 @@
+"""The sequence planner (search:=cem): its kinematics, clearance, forecast audit, interaction-aware forecast,
+and a world where the straight line is blocked for a while and a gap comes later."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error
+from attacker_planner.clearance import clearance, swarm_grids
+from attacker_planner.montecarlo import MonteCarloPlanner
+from attacker_planner.plan_cost import time_to_go
+from attacker_planner.sequence import SequencePlanner
+from attacker_planner.sequence_models import DSSSequence, HASSequence, interaction_forecast
+from attacker_planner.swarm_forecast import SwarmForecast
+from attacker_planner.tracking import segment_ends, track_commands
+from swarm_msgs_py.convert import WorldArrays
+from swarm_sim.scenario import load_scenario
+from swarm_sim.world import Outcome, World, reset, simulate_swarm, step
+
+TARGET = np.array([550.0, 500.0])
+
+
+def arrays(world: World, scenario) -> WorldArrays:
+    return WorldArrays(
+        world.tick,
+        0,
+        world.defender_pos,
+        world.defender_vel,
+        world.attacker_pos,
+        world.attacker_vel,
+        np.array(scenario.target),
+        scenario.target_radius,
+        scenario.capture_radius,
+    )
+
+
+def test_tracked_commands_move_the_attacker_as_the_world_does():
+    scenario = replace(load_scenario("medium"), max_accel=0.1, waypoints=((0.0, 0.0),), spawn=(0.0, 0.0))
+    world = replace(reset(scenario, 0, np.random.default_rng(0), 0.0), attacker_vel=np.array([0.4, -0.2]))
+    commands = np.array([[[1.1, 0.0], [0.0, 0.0], [-0.3, 0.9]]])
+    paths, accels = track_commands(
+        world.attacker_pos, world.attacker_vel, commands, segment_ends((20, 30, 25)), 1.0, 0.1
+    )
+    assert np.all(np.linalg.norm(accels[:, 0], axis=1) <= 0.1 + 1e-12)
+    for t in range(75):
+        world = step(world, accels[t, 0], scenario, 10**9)
+        np.testing.assert_allclose(world.attacker_pos, paths[t, 0], atol=1e-9)
+    # a zero command brakes to a standstill and holds the point
+    np.testing.assert_allclose(paths[49, 0], paths[45, 0], atol=1e-12)
+
+
+def test_clearance_is_the_capped_distance_to_the_nearest_defender_of_each_tick():
+    rng = np.random.default_rng(4)
+    defenders = rng.uniform(0.0, 400.0, (30, 50, 2))
+    defenders[7] = rng.uniform(0.0, 4000.0, (50, 2))  # a spread-out tick: coarser cells
+    paths = rng.uniform(-50.0, 450.0, (30, 64, 2))
+    got = clearance(paths, swarm_grids(defenders, 60.0), 60.0)
+    brute = np.linalg.norm(paths[:, :, None] - defenders[:, None], axis=3).min(axis=2)
+    np.testing.assert_allclose(got, np.minimum(brute, 60.0))
+
+
+def test_time_to_go_counts_the_reach_tick_or_the_distance_left():
+    paths = np.zeros((10, 2, 2))
+    paths[:, 0] = TARGET + [[30.0 - 3.0 * t, 0.0] for t in range(10)]
+    paths[:, 1] = TARGET + [100.0, 0.0]
+    ticks, reach = time_to_go(paths, TARGET, 8.0)
+    assert reach[0] == 8 and ticks[0] == 9.0  # 30 - 3t <= 8 from t = 8
+    assert reach[1] == 10 and ticks[1] == pytest.approx(10 + 100.0 / 2.2)
+
+
+def test_audit_measures_the_error_by_lag_and_interpolates_a_growing_margin():
+    audit = ForecastAudit(defender_error, lags=(10, 30), every=5, smoothing=1.0)
+    truth = np.zeros((40, 20, 2))
+    truth[:] = np.random.default_rng(0).uniform(0.0, 300.0, (20, 2))
+    forecast = truth + np.arange(1, 41)[:, None, None] * np.array([0.1, 0.0])  # 0.1 px more per tick
+    audit.record(100, forecast)
+    for tick in range(101, 141):
+        audit.observe(tick, truth[tick - 101])
+    assert audit.error_[10] == pytest.approx(1.0) and audit.error_[30] == pytest.approx(3.0)
+    margin = audit.margin(40)
+    assert margin[9] == pytest.approx(1.0) and margin[19] == pytest.approx(2.0) and np.all(np.diff(margin) >= 0)
+    # HAS: how far observed defenders lie outside the forecast ellipse
+    assert ellipse_error(
+        np.array([0.0, 0.0, 10.0, 5.0, 0.0]), np.array([[15.0, 0.0], [0.0, 2.0]]), 1.0
+    ) == pytest.approx(5.0)
+
+
+def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better():
+    """Defenders see the attacker on its own path: the real swarm's reaction, in px after k ticks, for the
+    defenders that come within r_c of the attacker, on a DSS estimate 1 % off the truth."""
+    scenario = load_scenario("hard")
+    start = reset(scenario, 80, np.random.default_rng(1), 0.0)
+    for _ in range(600):
+        start = step(start, np.zeros(2), scenario, 10**9)
+    attacker_pos, attacker_vel = start.defender_pos.mean(axis=0) + [90.0, 0.0], np.array([-1.0, 0.0])
+    accels = np.tile([[-0.1, 0.03]], (60, 1, 1))  # through the swarm
+    world, truth, path = replace(start, attacker_pos=attacker_pos, attacker_vel=attacker_vel), [], []
+    for t in range(60):
+        world = step(world, accels[t, 0], scenario, 10**9)
+        truth.append(world.defender_pos)
+        path.append(world.attacker_pos)
+    truth, path = np.array(truth), np.array(path)
+    assert world.outcome is None
+    near = (np.linalg.norm(truth - path[:, None], axis=2) < 70.0).any(axis=0)
+    assert near.sum() >= 10
+    learned = scenario.boids.with_values(separation_radius=30.3).as_array()
+    args = (start.defender_pos, start.defender_vel, start.waypoint_index, scenario.waypoint_array)
+    aware = interaction_forecast(*args, learned, attacker_pos, attacker_vel, accels)[:, 0]
+    blind = simulate_swarm(*args, learned, 60)[:, 0]
+    for k in (10, 20, 40, 60):
+        err_aware = np.linalg.norm(aware[k - 1] - truth[k - 1], axis=1)[near].mean()
+        err_blind = np.linalg.norm(blind[k - 1] - truth[k - 1], axis=1)[near].mean()
+        assert err_aware < 0.9 * err_blind, (k, err_aware, err_blind)
+    # with the true parameters it is the world itself
+    exact = interaction_forecast(*args, scenario.boids.as_array(), attacker_pos, attacker_vel, accels)
+    np.testing.assert_allclose(exact[:, 0], truth, atol=1e-9)
+
+
+def _gap_scenario():
+    """The swarm patrols across the straight line from the attacker to the target (x = 760, y 380 -> 620)."""
+    return replace(
+        load_scenario("medium"),
+        name="gap",
+        waypoints=((760.0, 380.0), (760.0, 620.0)),
+        spawn=(760.0, 380.0),
+        attacker_distance=420.0,
+        max_accel=0.1,
+    )
+
+
+def _gap_episode(search: str, seed: int, start: int) -> Outcome | None:
+    scenario = _gap_scenario()
+    world = reset(scenario, 40, np.random.default_rng(seed), 0.0)
+    for _ in range(start):
+        world = step(world, np.zeros(2), scenario, 10**9)
+    params, waypoints = scenario.boids.as_array(), scenario.waypoint_array
+    sequence = DSSSequence(SequencePlanner(np.random.default_rng(seed), max_rounds=4))
+    paper, forecast = MonteCarloPlanner(np.random.default_rng(seed)), SwarmForecast(800)
+    end = world.tick + 1500
+    while world.outcome is None and world.tick < end:
+        if search == "cem":
+            sequence.observe(world.tick, world.defender_pos)
+            plan = sequence.plan(arrays(world, scenario), params, waypoints, world.waypoint_index, None)
+            action = plan.action
+        else:
+            swarm = forecast.positions(
+                world.tick, world.defender_pos, world.defender_vel, world.waypoint_index, waypoints, params
+            )
+            action = paper.plan_dss(
+                world.attacker_pos, world.attacker_vel, scenario.target, scenario.target_radius, swarm, 6.0
+            ).action
+        world = step(world, action, scenario, 10**9)
+    return world.outcome
+
+
+@pytest.mark.slow
+def test_it_waits_for_the_gap_where_the_papers_planner_is_caught():
+    """The swarm crosses the straight line while the attacker approaches: the constant-action planner drives
+    into it in some of these worlds, the sequence planner waits and gets through in all of them."""
+    cases = [(seed, start) for start in (300, 400) for seed in range(3)]
+    cem = [_gap_episode("cem", seed, start) for seed, start in cases]
+    paper = [_gap_episode("paper", seed, start) for seed, start in cases]
+    assert cem == [Outcome.REACHED] * len(cases), cem
+    assert paper.count(Outcome.CAPTURED) >= 2, paper
+
+
+def test_the_search_is_anytime_and_warm_started():
+    scenario = _gap_scenario()
+    world = reset(scenario, 20, np.random.default_rng(0), 0.0)
+    planner = SequencePlanner(np.random.default_rng(0), max_rounds=100, budget_s=0.05)
+    sequence = DSSSequence(planner)
+    clock_values = iter(np.arange(0.0, 10.0, 0.01))  # 10 ms per reading: the budget allows a few rounds
+    plan = sequence.plan(
+        arrays(world, scenario), scenario.boids.as_array(), scenario.waypoint_array, 0, lambda: next(clock_values)
+    )
+    assert 1 <= plan.rounds <= 6 and plan.candidates > planner.samples
+    assert np.linalg.norm(plan.action) <= 0.1 + 1e-12
+    # the next cycle starts from this plan, shifted by the ticks that passed
+    np.testing.assert_allclose(planner._warm(3)[0], plan.commands[3])
+
+
+def test_a_late_has_forecast_is_shifted_and_counted_not_replaced():
+    scenario = _gap_scenario()
+    world = reset(scenario, 20, np.random.default_rng(0), 0.0)
+    world = replace(world, tick=500)
+    forecast = np.tile([760.0, 500.0, 40.0, 20.0, 0.0], (800, 1))
+    forecast[:, 1] += np.arange(800)  # moving down one px per tick
+    sequence = HASSequence(SequencePlanner(np.random.default_rng(0), max_rounds=2), c_prime=20.0)
+    ellipses = sequence.ellipses(500, 300, forecast)
+    assert ellipses[0, 1] == forecast[200, 1] and ellipses[-1, 1] == forecast[439, 1]
+    sequence.plan(arrays(world, scenario), 300, forecast, 120, None)
+    sequence.plan(arrays(replace(world, tick=501), scenario), 450, forecast, 120, None)
+    assert sequence.stale_ == 1
