@@ -4,20 +4,30 @@ simulation, extended between re-anchors as in the planner node, then collisions 
 straightforward numpy implementation of the same cycle (Python loop over ticks, brute-force distances) in the
 same run. One core.
 
-    python benchmarks/bench_plan_cycle.py [--repeats 10]
+Then the sequence search (``search:=cem``) beside the paper's cycle, as the planner node runs it: a whole
+cycle (the forecast, the hazard, the anytime cross-entropy search within ``--budget-ms``, the interaction-aware
+re-scoring for DSS), cycles 1 tick apart with the attacker at the swarm's edge; median, p95 and worst cycle,
+and the candidates weighed per cycle. The goal is one tick (16.7 ms), so that the attacker replans every tick.
+
+    python benchmarks/bench_plan_cycle.py [--repeats 10] [--budget-ms 9]
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 
 import numpy as np
 from timing import median_ms
 
 from attacker_planner.kinematics import sample_actions
 from attacker_planner.montecarlo import MonteCarloPlanner, score
+from attacker_planner.sequence import SequencePlanner
+from attacker_planner.sequence_models import DSSSequence, HASSequence
 from attacker_planner.swarm_forecast import SwarmForecast
+from swarm_models.has.ellipse import chi2_scale
 from swarm_models.has.forecast import EllipseForecaster
+from swarm_msgs_py.convert import WorldArrays
 from swarm_sim.reference import tick_reference
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, step
@@ -74,9 +84,8 @@ def numpy_dss(rng, world, scenario, target):
     return score(paths, collided, target, 10.0)
 
 
-def measure(scenario, target: np.ndarray, n: int, repeats: int) -> tuple[float, ...]:
-    """Median ms of HAS, numpy HAS and DSS plan cycles, the slowest DSS cycle (a full re-simulation) and the
-    median numpy DSS cycle, with ``n`` defenders."""
+def observed(scenario, n: int):
+    """The world after 1200 ticks with ``n`` defenders and the HAS model fed with it."""
     world = reset(scenario, n, np.random.default_rng(n), 0.0)
     model = EllipseForecaster()
     for _ in range(1200):
@@ -84,6 +93,13 @@ def measure(scenario, target: np.ndarray, n: int, repeats: int) -> tuple[float, 
         model.observe(world.defender_pos, world.tick)
         if world.tick % 10 == 0:
             model.update()
+    return world, model
+
+
+def measure(scenario, target: np.ndarray, n: int, repeats: int) -> tuple[float, ...]:
+    """Median ms of HAS, numpy HAS and DSS plan cycles, the slowest DSS cycle (a full re-simulation) and the
+    median numpy DSS cycle, with ``n`` defenders."""
+    world, model = observed(scenario, n)
     ellipses = model.predict()
     planner = MonteCarloPlanner(np.random.default_rng(0))
     rng = np.random.default_rng(1)
@@ -115,9 +131,41 @@ def measure(scenario, target: np.ndarray, n: int, repeats: int) -> tuple[float, 
     return h, nh, d, d_max, nd
 
 
+def measure_sequence(scenario, n: int, budget_ms: float, cycles: int = 60) -> dict[str, tuple]:
+    """Per model: (median, p95, worst) ms of whole sequence-search cycles and the median candidates per cycle."""
+    world, model = observed(scenario, n)
+    centre = world.defender_pos.mean(axis=0)
+    edge = centre + [np.ptp(world.defender_pos[:, 0]) / 2 + 40.0, 0.0]  # just outside the swarm, facing it
+    source, forecast = model.forecast_tick_, model.predict()
+    out = {}
+    for name in ("HAS", "DSS"):
+        planner = SequencePlanner(np.random.default_rng(0), budget_s=budget_ms / 1e3)
+        sequence = DSSSequence(planner) if name == "DSS" else HASSequence(planner, chi2_scale(0.999955))
+        times, candidates = [], []
+        for k in range(cycles):
+            tick = world.tick + k
+            state = WorldArrays(
+                tick, 0, world.defender_pos, world.defender_vel, edge, VELOCITY, np.array(scenario.target), 10.0, 6.0
+            )
+            t0 = time.perf_counter()
+            sequence.observe(tick, world.defender_pos)
+            if name == "DSS":
+                plan = sequence.plan(
+                    state, scenario.boids.as_array(), scenario.waypoint_array, world.waypoint_index, time.perf_counter
+                )
+            else:
+                plan = sequence.plan(state, source, forecast, 120, time.perf_counter)
+            times.append((time.perf_counter() - t0) * 1e3)
+            candidates.append(plan.candidates)
+        warm = np.array(times[5:])  # the first cycles compile nothing but fill the forecast
+        out[name] = (np.median(warm), np.percentile(warm, 95), warm.max(), np.median(candidates))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--budget-ms", type=float, default=9.0)
     args = parser.parse_args()
     scenario = load_scenario("hard")
     target = np.array(scenario.target)
@@ -126,12 +174,27 @@ def main() -> None:
         f"{'DSS max ms':>10} | {'numpy DSS ms':>12} | {'ratio':>6}"
     )
     print("-" * 93)
+    paper = {}
     for n in (60, 120, 240):
         h, nh, d, d_max, nd = measure(scenario, target, n, args.repeats)
+        paper[n] = {"HAS": h, "DSS": d}
         print(
             f"{n:>9} | {h:>7.1f} | {nh:>12.1f} | {nh / h:>5.1f}x | {d:>7.1f} | {d_max:>10.1f} | {nd:>12.1f} | "
             f"{nd / d:>5.1f}x"
         )
+    print()
+    print(f"sequence search (search:=cem), budget {args.budget_ms:g} ms, whole cycles 1 tick apart:")
+    print(
+        f"{'defenders':>9} | {'model':>5} | {'cem p50 ms':>10} | {'p95 ms':>7} | {'max ms':>7} | "
+        f"{'candidates':>10} | {'paper ms':>8} | {'paper / cem':>11}"
+    )
+    print("-" * 90)
+    for n in (60, 120, 240):
+        for name, (p50, p95, worst, cands) in measure_sequence(scenario, n, args.budget_ms).items():
+            print(
+                f"{n:>9} | {name:>5} | {p50:>10.1f} | {p95:>7.1f} | {worst:>7.1f} | {cands:>10.0f} | "
+                f"{paper[n][name]:>8.1f} | {paper[n][name] / p50:>10.2f}x"
+            )
 
 
 if __name__ == "__main__":

@@ -76,6 +76,7 @@ class SequencePlanner:
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
     openings_: deque = field(default_factory=deque, init=False)
+    rescore_s_: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
         self.ends_ = segment_ends(self.durations)
@@ -147,9 +148,12 @@ class SequencePlanner:
         target_radius: float,
         hazard: Hazard,
         clock: Callable[[], float] | None = None,
+        started: float | None = None,
     ) -> SequencePlan:
-        """The best plan from the attacker's state at ``tick`` against ``hazard`` (see the module docstring)."""
-        started = clock() if clock is not None else 0.0
+        """The best plan from the attacker's state at ``tick`` against ``hazard`` (see the module docstring);
+        the budget counts from ``started`` on ``clock`` (the cycle's start, when the forecast came first)."""
+        if started is None:
+            started = clock() if clock is not None else 0.0
         pos, vel = np.asarray(attacker_pos, float), np.asarray(attacker_vel, float)
         target = np.asarray(target, float)
         reach_radius = max(target_radius - self.reach_margin, 0.5 * target_radius)
@@ -183,7 +187,9 @@ class SequencePlanner:
             elite = np.array([item[1] for item in pool[: self.elite]])
             mean = elite.mean(axis=0)
             std = np.maximum(elite.std(axis=0), self.min_std)
-            if rounds >= self.max_rounds or (clock is not None and clock() - started >= self.budget_s):
+            # leave room for re-scoring the best near candidate on the interaction-aware forecast
+            reserve = self.rescore_s_ if any(item[6] for item in pool) else 0.0
+            if rounds >= self.max_rounds or (clock is not None and clock() - started + reserve >= self.budget_s):
                 break
         chosen, rescored = self._rescore(pool, hazard, later, clock, started)
         if math.isfinite(opening):
@@ -216,7 +222,10 @@ class SequencePlanner:
                 continue
             if rescored and clock is not None and clock() - started >= self.budget_s:
                 continue
+            t0 = clock() if clock is not None else 0.0
             h, _ = hazard.rescore(item[2][:, None], item[3][:, None])
+            if clock is not None:
+                self.rescore_s_ += 0.2 * (clock() - t0 - self.rescore_s_)
             captures = expected_captures(h, np.array([item[4]]), self.discount)[0]
             if item[4] >= self.horizon:
                 captures += later

@@ -81,6 +81,7 @@ class DSSSequence:
         self.audit.observe(tick, defender_pos)
 
     def plan(self, world: Any, params: np.ndarray, waypoints: np.ndarray, current: int, clock: Callable | None):
+        started = clock() if clock is not None else None
         defenders = self.forecast.positions(
             world.tick, world.defender_pos, world.defender_vel, current, waypoints, params
         )
@@ -107,7 +108,14 @@ class DSSSequence:
             interaction_ticks=self.interaction_ticks,
         )
         return self.planner.plan(
-            world.tick, world.attacker_pos, world.attacker_vel, world.target, world.target_radius, hazard, clock
+            world.tick,
+            world.attacker_pos,
+            world.attacker_vel,
+            world.target,
+            world.target_radius,
+            hazard,
+            clock,
+            started,
         )
 
 
@@ -136,6 +144,7 @@ class HASSequence:
     def plan(
         self, world: Any, source_tick: int, forecast: np.ndarray, stale_ticks: int, clock: Callable | None
     ) -> SequencePlan:
+        started = clock() if clock is not None else None
         if world.tick - source_tick > stale_ticks:
             self.stale_ += 1
         ellipses = self.ellipses(world.tick, source_tick, forecast)
@@ -151,5 +160,12 @@ class HASSequence:
             reflex_ticks=self.reflex_ticks,
         )
         return self.planner.plan(
-            world.tick, world.attacker_pos, world.attacker_vel, world.target, world.target_radius, hazard, clock
+            world.tick,
+            world.attacker_pos,
+            world.attacker_vel,
+            world.target,
+            world.target_radius,
+            hazard,
+            clock,
+            started,
         )
