@@ -3,10 +3,10 @@ paper section 3.3): x += v, then v = limit(v, 1) + u, x += v, for every rollout 
 
 from __future__ import annotations
 
-import math
-
 import numba as nb
 import numpy as np
+
+from swarm_sim.kernels import limit
 
 
 def sample_actions(rng: np.random.Generator, count: int, magnitude: float) -> np.ndarray:
@@ -27,11 +27,7 @@ def rollout_paths(pos, vel, actions, ticks, drive_speed):
         for t in range(ticks):
             x += vx
             y += vy
-            n2 = vx * vx + vy * vy
-            if n2 > drive_speed * drive_speed:
-                s = drive_speed / math.sqrt(n2)
-                vx *= s
-                vy *= s
+            vx, vy = limit(vx, vy, drive_speed)
             vx += actions[r, 0]
             vy += actions[r, 1]
             x += vx

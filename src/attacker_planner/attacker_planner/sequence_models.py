@@ -60,6 +60,12 @@ def interaction_forecast(
     return out
 
 
+def _plan(planner: SequencePlanner, world: Any, hazard, clock: Callable | None, started: float | None):
+    """The planner's cycle from a world state (WorldArrays) against ``hazard``."""
+    state = (world.tick, world.attacker_pos, world.attacker_vel, world.target, world.target_radius)
+    return planner.plan(*state, hazard, clock, started)
+
+
 @dataclass
 class DSSSequence:
     """Sequence planning on a DSS estimate (params, waypoints, current waypoint index)."""
@@ -107,16 +113,7 @@ class DSSSequence:
             interaction=resimulate if self.interaction and len(world.defender_pos) else None,
             interaction_ticks=self.interaction_ticks,
         )
-        return self.planner.plan(
-            world.tick,
-            world.attacker_pos,
-            world.attacker_vel,
-            world.target,
-            world.target_radius,
-            hazard,
-            clock,
-            started,
-        )
+        return _plan(self.planner, world, hazard, clock, started)
 
 
 @dataclass
@@ -159,13 +156,4 @@ class HASSequence:
             world.defender_vel,
             reflex_ticks=self.reflex_ticks,
         )
-        return self.planner.plan(
-            world.tick,
-            world.attacker_pos,
-            world.attacker_vel,
-            world.target,
-            world.target_radius,
-            hazard,
-            clock,
-            started,
-        )
+        return _plan(self.planner, world, hazard, clock, started)

@@ -11,10 +11,10 @@ world, or in an interaction-aware simulation of the swarm).
 
 from __future__ import annotations
 
-import math
-
 import numba as nb
 import numpy as np
+
+from swarm_sim.kernels import limit
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -35,17 +35,8 @@ def track_commands(pos, vel, commands, segment_ends, drive_speed, max_accel):
                 k += 1
             x += vx
             y += vy
-            n2 = vx * vx + vy * vy
-            if n2 > drive_speed * drive_speed:
-                s = drive_speed / math.sqrt(n2)
-                vx *= s
-                vy *= s
-            ux, uy = commands[r, k, 0] - vx, commands[r, k, 1] - vy
-            u2 = ux * ux + uy * uy
-            if u2 > max_accel * max_accel:
-                s = max_accel / math.sqrt(u2)
-                ux *= s
-                uy *= s
+            vx, vy = limit(vx, vy, drive_speed)
+            ux, uy = limit(commands[r, k, 0] - vx, commands[r, k, 1] - vy, max_accel)
             vx += ux
             vy += uy
             x += vx

@@ -51,7 +51,7 @@ The kernels also use numpy's error model: a Python zero-division check in the in
 
 
 @nb.njit(cache=True, inline="always")
-def _limit(x: float, y: float, m: float) -> tuple[float, float]:
+def limit(x: float, y: float, m: float) -> tuple[float, float]:
     n2 = x * x + y * y
     if n2 > m * m:
         s = m / math.sqrt(n2)
@@ -65,7 +65,7 @@ def _steer(dx: float, dy: float, vx: float, vy: float, vmax: float, fmax: float)
     n = math.sqrt(dx * dx + dy * dy)
     if n > 0.0:
         dx, dy = dx * vmax / n, dy * vmax / n
-    return _limit(dx - vx, dy - vy, fmax)
+    return limit(dx - vx, dy - vy, fmax)
 
 
 @nb.njit(cache=True)
@@ -266,10 +266,10 @@ def _tick_world(
     reached = 0
     for i in range(n):  # branch-free, so it vectorizes across defenders
         # 1. flocking half-step
-        ux, uy = _limit(qx[i] + ax[i], qy[i] + ay[i], vmax)
+        ux, uy = limit(qx[i] + ax[i], qy[i] + ay[i], vmax)
         x, y = px[i] + ux, py[i] + uy
         # 2. drive half-step towards the current waypoint
-        ux, uy = _limit(ux, uy, vdrive)
+        ux, uy = limit(ux, uy, vdrive)
         dx, dy = wx - x, wy - y
         d = math.sqrt(dx * dx + dy * dy)
         ux += mw * dx / d if d > 0.0 else 0.0
@@ -284,7 +284,7 @@ def _tick_world(
     # the attacker: x += v, then v = limit(v, drive_speed) + u; x += v
     vx_a, vy_a = att_vel[b, 0], att_vel[b, 1]
     xa, ya = att_pos[b, 0] + vx_a, att_pos[b, 1] + vy_a
-    vx_a, vy_a = _limit(vx_a, vy_a, vdrive)
+    vx_a, vy_a = limit(vx_a, vy_a, vdrive)
     vx_a += att_acc[b, 0]
     vy_a += att_acc[b, 1]
     att_pos[b, 0], att_pos[b, 1] = xa + vx_a, ya + vy_a
