@@ -219,6 +219,8 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
             "9",
             "--record",
             str(record),
+            "--model-param",
+            "budget_ms:=0",
             "--json",
         ],
         live_env,
@@ -230,7 +232,8 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
     }
     assert len(live) > 10
     model = subprocess.Popen(
-        [sys.executable, "-m", "swarm_models.model_node", "--ros-args", "-p", "model:=has"], env=node_env
+        [sys.executable, "-m", "swarm_models.model_node", "--ros-args", "-p", "model:=has", "-p", "budget_ms:=0"],
+        env=node_env,
     )
     replayed: dict = {}
     node = Node("collector", context=context)
@@ -251,7 +254,7 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
     assert len(common) >= 0.8 * len(live)
     for tick in common:
         np.testing.assert_allclose(replayed[tick].observed, live[tick].observed, rtol=0, atol=1e-9)
-        # one update per sample, in order: the forecast is a function of the sample series alone
+        # without a budget, one update per sample, in order: the forecast is a function of the samples alone
         np.testing.assert_allclose(replayed[tick].forecast, live[tick].forecast, rtol=1e-6, atol=1e-6)
 
 

@@ -109,3 +109,32 @@ def test_coverage_on_medium_with_100_defenders():
     means = {lead: float(np.mean([c for _, predicted, _ in runs for c in predicted[lead]])) for lead in runs[0][1]}
     assert means[60] >= 0.85 and means[300] >= 0.65 and means[780] >= 0.60
     assert all(model.failures_ == 0 for _, _, model in runs)
+
+
+def test_has_stays_current_under_a_slow_fit(monkeypatch):
+    """Every fit is made to take 0.3 s (of an injected clock) against a 0.1 s budget: each update still ends
+    within one fit past its budget, forecasts the newest sample, and a late update jumps to the newest sample
+    instead of replaying the ones it missed."""
+    now = [0.0]
+    original = SeriesForecaster._fit
+
+    def slow_fit(self, *args):
+        now[0] += 0.3
+        return original(self, *args)
+
+    monkeypatch.setattr(SeriesForecaster, "_fit", slow_fit)
+    scenario = load_scenario("medium")
+    world = reset(scenario, 60, np.random.default_rng(0), 0.0)
+    model = EllipseForecaster(budget_s=0.1)
+    spans = []
+    for _ in range(900):
+        world = step(world, np.zeros(2), scenario, 10**9)
+        model.observe(world.defender_pos, world.tick)
+        if world.tick % 10 == 0 and world.tick % 50 != 0:  # every fifth sample waits for the next update
+            start = now[0]
+            if model.update(lambda: now[0]):
+                spans.append(now[0] - start)
+                assert model.forecast_tick_ == model.sample_ticks_[-1]
+                assert np.all(np.isfinite(model.predict(60)))
+    assert len(spans) > 20 and max(spans) <= 0.1 + 0.3 + 1e-9
+    assert model.samples_skipped_ > 0 and model.deferred_ > 0

@@ -1,11 +1,12 @@
 """``ros2 run swarm_models model`` (``swarm-model``): learns the swarm on-line and publishes the model.
 
-``model:=has`` publishes /swarm_model/ellipses (EllipseForecast) after every new sample of the ellipse
-series (paper 3.1); ``model:=dss1`` / ``dss3`` publishes /swarm_model/estimate (SwarmEstimate) after every
-learning iteration (paper 3.2). Each cycle starts from the newest state; all states are kept in a deep
-reader queue, so the learners never miss one while a cycle runs. Cycle times, fit failures and order
-switches (HAS), the estimates, the drive target's error and the waypoint inference's counts (DSS) go to
-/diagnostics. ``waypoints:=centroid`` makes DSS use only the paper's W~ (see :mod:`swarm_models.dss`).
+``model:=has`` publishes /swarm_model/ellipses (EllipseForecast) after every update on new samples of the
+ellipse series (paper 3.1), each bounded by ``budget_ms``; ``model:=dss1`` / ``dss3`` publishes
+/swarm_model/estimate (SwarmEstimate) after every learning iteration (paper 3.2). Each cycle starts from the
+newest state; all states are kept in a deep reader queue, so the learners never miss one while a cycle runs.
+Cycle times, fit failures, cut-offs and order switches (HAS), the estimates, the drive target's error and the
+waypoint inference's counts (DSS) go to /diagnostics. ``waypoints:=centroid`` makes DSS use only the paper's
+W~ (see :mod:`swarm_models.dss`).
 """
 
 from __future__ import annotations
@@ -57,6 +58,15 @@ PARAMETERS = (
     ParameterSpec("window", 40, ParameterDescriptor("HAS refit window, samples", from_value=10)),
     ParameterSpec("t_mu", 0.15, ParameterDescriptor("HAS switch threshold on the mean", from_value=0.0)),
     ParameterSpec("t_sigma", 0.40, ParameterDescriptor("HAS switch threshold on the std", from_value=0.0)),
+    ParameterSpec(
+        "budget_ms",
+        100.0,
+        ParameterDescriptor(
+            "HAS: bound of one update (fits stop at it; a late update jumps to the newest sample); "
+            "0: every sample one update, in order, whatever it takes (replays give the same forecasts)",
+            from_value=0.0,
+        ),
+    ),
     ParameterSpec("simulations", 20, ParameterDescriptor("DSS n", from_value=2)),
     ParameterSpec("sim_horizon", 20, ParameterDescriptor("DSS e, ticks", from_value=1)),
     ParameterSpec(
@@ -92,7 +102,9 @@ class ModelNode(Node):
                 horizon_ticks=p["horizon_ticks"],
                 t_mu=p["t_mu"],
                 t_sigma=p["t_sigma"],
+                budget_s=p["budget_ms"] / 1e3,
             )
+            self.has_clock = time.perf_counter if p["budget_ms"] > 0 else None
             self.out = self.create_publisher(EllipseForecast, "/swarm_model/ellipses", QOS_RELIABLE_LATEST)
         else:
             self.dss = DSSModel(
@@ -138,7 +150,7 @@ class ModelNode(Node):
             self.cycles += 1
 
     def has_cycle(self) -> bool:
-        if not self.has.update():
+        if not self.has.update(self.has_clock):
             return False
         tick = self.has.forecast_tick_
         self.out.publish(
@@ -178,7 +190,12 @@ class ModelNode(Node):
         }
         if self.kind == "has":
             values.update(
-                fit_failures=self.has.failures_, order_switches=self.has.switches_, samples=len(self.has.history_)
+                fit_failures=self.has.failures_,
+                order_switches=self.has.switches_,
+                samples=len(self.has.history_),
+                fit_cutoffs=self.has.cutoffs_,
+                samples_skipped=self.has.samples_skipped_,
+                refits_skipped=self.has.refits_skipped_,
             )
         else:
             values.update(

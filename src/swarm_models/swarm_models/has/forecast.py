@@ -14,12 +14,20 @@ Real time is the point, so statsmodels' ARIMA is driven incrementally:
   (``ARIMAResults.apply`` of its last parameters to the window).
 A fit or forecast that fails, or gives non-finite values, is counted and falls back to the series' last good
 model or, with none, to a constant-velocity forecast; it never raises.
+
+Real time on any swarm: with a clock and a budget (``update(clock)``, ``budget_s``), every fit, warm or cold,
+stops at the update's deadline (the optimizer's callback ends it after its current iteration, and the
+parameters reached so far are used), a refit starts only while half the budget is left, and an update that
+finds several new samples jumps to the newest: the missed samples are filtered into the current models
+(``extend``), not refitted one by one. Without a clock every sample is one update, in order, and forecasts
+are a function of the sample series alone (replays and offline evaluation).
 """
 
 from __future__ import annotations
 
 import warnings
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -64,12 +72,25 @@ class SeriesForecaster:
     switches_: int = 0
     failures_: int = 0
     last_forecast_: np.ndarray | None = None
+    deadline_: Callable[[], bool] | None = None
+    cutoffs_: int = 0
+    deferred_: int = 0
+
+    def _stop_at_deadline(self, _params: np.ndarray) -> None:
+        """Optimizer callback: end the fit after this iteration once the update's deadline has passed."""
+        if self.deadline_ is not None and self.deadline_():
+            self.cutoffs_ += 1
+            raise StopIteration
 
     def _fit(self, order: tuple, window: np.ndarray, total: int) -> None:
         previous = self.results_.get(order)
-        kwargs = {"method_kwargs": {"maxiter": self.refit_iterations}} if previous is not None else {}
+        method_kwargs: dict[str, Any] = {"callback": self._stop_at_deadline}
+        if previous is not None:
+            method_kwargs["maxiter"] = self.refit_iterations
         start = previous.params if previous is not None else None
-        self.results_[order] = _quiet(ARIMA(window, order=order).fit, start_params=start, cov_type="none", **kwargs)
+        self.results_[order] = _quiet(
+            ARIMA(window, order=order).fit, start_params=start, cov_type="none", method_kwargs=method_kwargs
+        )
         self.seen_[order] = total
 
     def _synced(self, order: tuple, history: np.ndarray, window: np.ndarray) -> Any:
@@ -105,12 +126,25 @@ class SeriesForecaster:
             return None
         return values
 
+    def _deferred(self, order: tuple) -> bool:
+        """A first (cold) fit of ``order`` waits for an update with time left once the deadline has passed."""
+        if order in self.results_ or self.deadline_ is None or not self.deadline_():
+            return False
+        self.deferred_ += 1
+        return True
+
     def forecast(self, history: np.ndarray, window: np.ndarray, steps: int) -> np.ndarray:
-        """Forecast ``steps`` samples ahead with the switch rule; never raises."""
+        """Forecast ``steps`` samples ahead with the switch rule; never raises. Out of time, a cold fit is
+        deferred: without l1 the last forecast (or constant velocity) stands, without l2 l1's forecast does
+        and the list is not swapped."""
+        if self._deferred(self.orders[0]):
+            chosen = self.last_forecast_ if self.last_forecast_ is not None else self._fallback(history, steps)
+            self.last_forecast_ = chosen
+            return chosen
         first = self._forecast(self.orders[0], history, window, steps)
         chosen = first
         d1 = deltas(window, first) if first is not None else (np.inf, np.inf)
-        if d1[0] > self.t_mu or d1[1] > self.t_sigma:
+        if (d1[0] > self.t_mu or d1[1] > self.t_sigma) and not (first is not None and self._deferred(self.orders[1])):
             second = self._forecast(self.orders[1], history, window, steps)
             self.orders.reverse()
             self.switches_ += 1
@@ -147,6 +181,7 @@ class EllipseForecaster:
     t_mu: float = 0.15
     t_sigma: float = 0.40
     history_limit: int = 100_000
+    budget_s: float = 0.1
     history_: deque = field(default_factory=deque)
     sample_ticks_: deque = field(default_factory=deque)
     series_: list[SeriesForecaster] = field(default_factory=list)
@@ -154,6 +189,8 @@ class EllipseForecaster:
     forecast_tick_: int = -1
     samples_used_: int = 0
     updates_: int = 0
+    samples_skipped_: int = 0
+    refits_skipped_: int = 0
 
     def __post_init__(self) -> None:
         self.c_prime_ = chi2_scale(self.confidence)
@@ -177,30 +214,41 @@ class EllipseForecaster:
     def ready(self) -> bool:
         return len(self.history_) >= self.min_samples
 
-    def update(self) -> bool:
+    def update(self, clock: Callable[[], float] | None = None) -> bool:
         """Forecast every parameter from the samples so far; False while there are too few samples or no new one.
 
-        Each new sample is one update, in order, however late the call: the forecasts are then a function of
-        the sample series alone (a replay of the same swarm gives the same forecasts), and a model that fell
-        behind catches up. One series per update is refitted (round robin).
+        Without ``clock`` each new sample is one update, in order, however late the call: the forecasts are
+        then a function of the sample series alone (a replay of the same swarm gives the same forecasts). With
+        ``clock`` the update is bounded by ``budget_s`` and jumps to the newest sample (module docstring). One
+        series per update is refitted (round robin).
         """
         if not self.ready() or self.forecast_tick_ == self.sample_ticks_[-1]:
             return False
         history = np.array(self.history_)
         first = max(self.samples_used_ + 1, self.min_samples)
-        for end in range(first, len(history) + 1):
-            self._update_to(history[:end])
+        if clock is None:
+            for end in range(first, len(history) + 1):
+                self._update_to(history[:end], None)
+        else:
+            self.samples_skipped_ += len(history) - first
+            started = clock()
+            self._update_to(history, lambda: clock() - started)
         self.samples_used_ = len(history)
         self.forecast_tick_ = self.sample_ticks_[-1]
         return True
 
-    def _update_to(self, history: np.ndarray) -> None:
+    def _update_to(self, history: np.ndarray, elapsed: Callable[[], float] | None) -> None:
         window = history[-self.window :]
         refit = self.updates_ % len(PARAMETERS)
+        deadline = None if elapsed is None else (lambda: elapsed() >= self.budget_s)
         rows = []
         for k, series in enumerate(self.series_):
+            series.deadline_ = deadline
             if k == refit and series.results_:
-                series.refit(history[:, k], window[:, k])
+                if elapsed is None or elapsed() < self.budget_s / 2:
+                    series.refit(history[:, k], window[:, k])
+                else:
+                    self.refits_skipped_ += 1
             rows.append(series.forecast(history[:, k], window[:, k], self.steps))
         forecast = np.column_stack(rows)
         forecast[:, 2:4] = np.clip(forecast[:, 2:4], 0.5, None)  # semi-axes stay positive
@@ -225,3 +273,13 @@ class EllipseForecaster:
     @property
     def failures_(self) -> int:
         return sum(s.failures_ for s in self.series_)
+
+    @property
+    def cutoffs_(self) -> int:
+        """Fits ended at an update's deadline."""
+        return sum(s.cutoffs_ for s in self.series_)
+
+    @property
+    def deferred_(self) -> int:
+        """Cold fits put off to a later update for want of time."""
+        return sum(s.deferred_ for s in self.series_)

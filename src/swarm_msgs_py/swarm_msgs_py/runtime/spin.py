@@ -11,6 +11,8 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 
+from threadpoolctl import threadpool_limits
+
 from swarm_msgs_py.runtime import node as _node
 from swarm_msgs_py.runtime.arguments import UsageError, parse_ros_arguments
 from swarm_msgs_py.runtime.parameters import ParameterSpec
@@ -71,7 +73,11 @@ def run_node(
     parameters: Sequence[ParameterSpec] = (),
     args: list[str] | None = None,
 ) -> int:
-    """Parse arguments, create the context and the node, spin until asked to stop; return the exit status."""
+    """Parse arguments, create the context and the node, spin until asked to stop; return the exit status.
+
+    Every node's numpy and scipy run on one BLAS thread: a node is one thread of work among the episode's
+    processes, and BLAS threads that spin for tiny matrices (HAS's ARIMA fits) only take CPU from the others
+    (an ARIMA update's p90 went from 783 to 179 ms on 2 busy cores)."""
     argv = sys.argv[1:] if args is None else args
     try:
         ros = parse_ros_arguments(argv)
@@ -89,6 +95,7 @@ def run_node(
         ctx = _node.init(argv)
         signal.signal(signal.SIGINT, lambda *_: ctx.request_stop())
         signal.signal(signal.SIGTERM, lambda *_: ctx.request_stop())
+        threadpool_limits(limits=1)
         node = factory()
         node.check_undeclared_overrides()
     except UsageError as exc:
