@@ -194,3 +194,32 @@ def test_a_late_has_forecast_is_shifted_and_counted_not_replaced():
     sequence.plan(arrays(world, scenario), 300, forecast, 120, None)
     sequence.plan(arrays(replace(world, tick=501), scenario), 450, forecast, 120, None)
     assert sequence.stale_ == 1
+
+
+def test_a_capture_trace_shows_what_the_forecast_saw():
+    """The interaction-aware forecast with the true parameters and the attacker's applied accelerations
+    predicts the capture itself; the forecast without the attacker does not know where the attacker is."""
+    from swarm_infiltration.trace import trace_capture
+
+    scenario = replace(load_scenario("hard"), max_accel=0.1)
+    world = reset(scenario, 60, np.random.default_rng(2), 0.0)
+    for _ in range(600):
+        world = step(world, np.zeros(2), scenario, 10**9)
+    world = replace(world, attacker_pos=world.defender_pos.mean(axis=0) + [120.0, 0.0])
+    worlds = {}
+    while world.outcome is None and world.tick < 2000:
+        worlds[world.tick] = arrays(world, scenario)
+        world = step(world, [-0.1, 0.0], scenario, 10**9)  # straight into the swarm
+    assert world.outcome == Outcome.CAPTURED
+    worlds[world.tick] = arrays(world, scenario)
+    estimate = {
+        "tick": 600,
+        "params": scenario.boids,
+        "waypoints": scenario.waypoint_array,
+        "current": world.waypoint_index,
+    }
+    result = trace_capture(worlds, [], [], (15,))
+    assert result["leads"] == [] and result["captor_distance_px"] < 6.0
+    row = trace_capture(worlds, [estimate], [], (15,))["leads"][0]
+    assert row["aware_clearance_px"] == pytest.approx(result["captor_distance_px"], abs=1e-6)
+    assert row["aware_error_of_captor_px"] < 1e-6

@@ -20,7 +20,7 @@ import signal
 import sys
 from pathlib import Path
 
-from swarm_infiltration import plots, recording
+from swarm_infiltration import plots, recording, trace
 from swarm_infiltration import sweep as sweeping
 from swarm_infiltration.launcher import DEFAULT_PLANNER, PLANNERS, Episode, EpisodeConfig, EpisodeFailedError
 from swarm_sim.scenario import ScenarioError, load_scenario
@@ -91,6 +91,10 @@ def parser() -> argparse.ArgumentParser:
     report.add_argument("file")
     report.add_argument("--json", action="store_true")
     report.add_argument("--png", metavar="OUT", help="draw the run to this PNG file")
+    tracer = sub.add_parser("trace", help="what the model predicted before a capture against what happened")
+    tracer.add_argument("file")
+    tracer.add_argument("--leads", nargs="+", type=_positive(int), default=[15, 30, 60], metavar="TICKS")
+    tracer.add_argument("--json", action="store_true")
     sweep = sub.add_parser("sweep", help="run a campaign of episodes; resumable (paper 4.2)")
     sweep.add_argument("--out", type=Path, required=True, help="results folder (resumed when it exists)")
     sweep.add_argument("--scenarios", nargs="+", default=["medium", "hard"], metavar="SCENARIO")
@@ -231,6 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     commands = {
         "replay": recording.replay_command,
         "report": recording.report_command,
+        "trace": trace.trace_command,
         "sweep": sweep_command,
         "plot": plots.plot_command,
     }

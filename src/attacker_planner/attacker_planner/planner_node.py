@@ -205,7 +205,7 @@ class PlannerNode(Node):
 
     def on_model(self, msg: Any) -> None:
         try:
-            self.model = _forecast(msg) if self.kind == "has" else _estimate(msg)
+            self.model = _forecast(msg) if self.kind == "has" else estimate_of(msg)
         except MalformedMessageError:
             self.counts["model_dropped"] += 1
 
@@ -323,7 +323,7 @@ def _forecast(msg: Any) -> dict[str, Any]:
     return {"tick": series.source_tick, "forecast": series.forecast}
 
 
-def _estimate(msg: Any) -> dict[str, Any]:
+def estimate_of(msg: Any) -> dict[str, Any]:
     """A SwarmEstimate as what DSS rollouts need; inconsistent or non-finite estimates are malformed."""
     names, values = list(msg.parameter_names), np.asarray(msg.parameter_values, dtype=np.float64)
     wps = np.column_stack([msg.waypoint_x, msg.waypoint_y]) if len(msg.waypoint_x) == len(msg.waypoint_y) else None
