@@ -3,9 +3,11 @@ cycles: the forecast, its measured error by lookahead (:mod:`attacker_planner.au
 from them (:mod:`attacker_planner.plan_cost`). Pure: the node passes states, model outputs and a clock.
 
 - :class:`DSSSequence`: the estimated swarm simulated without the attacker (shared by all candidates,
-  :class:`~attacker_planner.swarm_forecast.SwarmForecast`) and, for the candidates that come near it, the
-  swarm re-simulated from the newest state with the attacker on the candidate's own path (the defenders count
-  it as a flock-mate, as the real ones do).
+  :class:`~attacker_planner.swarm_forecast.SwarmForecast`, whose simulation is re-anchored on a newer state
+  only every ``reanchor_ticks``), its first ``fresh_ticks`` re-simulated from the newest state every cycle
+  (where a few pixels decide, the forecast starts from what is seen now), and, for the candidates that come
+  near it, the swarm re-simulated from the newest state with the attacker on the candidate's own path (the
+  defenders count it as a flock-mate, as the real ones do).
 - :class:`HASSequence`: the newest ellipse forecast, shifted to the current tick however old it is (a late
   forecast is counted, never replaced by naive), widened by its measured error.
 """
@@ -23,6 +25,7 @@ from attacker_planner.plan_cost import DefenderHazard, EllipseHazard
 from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_sim import kernels
+from swarm_sim.world import simulate_swarm
 
 BASE_SIGMA = 0.3
 """px of position error assumed even at lookahead 0 (the forecast's error is measured on top of it)."""
@@ -75,6 +78,7 @@ class DSSSequence:
     interaction_ticks: int = 90
     reanchor_ticks: int = 60
     chunk: int = 40
+    fresh_ticks: int = 60
     forecast: SwarmForecast = field(init=False)
     audit: ForecastAudit = field(init=False)
 
@@ -91,6 +95,12 @@ class DSSSequence:
         defenders = self.forecast.positions(
             world.tick, world.defender_pos, world.defender_vel, current, waypoints, params
         )
+        fresh = min(self.fresh_ticks, len(defenders))
+        if fresh and len(world.defender_pos):
+            near = simulate_swarm(
+                world.defender_pos, world.defender_vel, current, waypoints, params, fresh, self.forecast.waypoint_radius
+            )[:, 0]
+            defenders = np.concatenate([near, defenders[fresh:]])
         self.audit.record(world.tick, defenders)
 
         def resimulate(accels: np.ndarray) -> np.ndarray:
