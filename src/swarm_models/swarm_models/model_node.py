@@ -60,10 +60,10 @@ PARAMETERS = (
     ParameterSpec("t_sigma", 0.40, ParameterDescriptor("HAS switch threshold on the std", from_value=0.0)),
     ParameterSpec(
         "budget_ms",
-        100.0,
+        0.0,
         ParameterDescriptor(
             "HAS: bound of one update (fits stop at it; a late update jumps to the newest sample); "
-            "0: every sample one update, in order, whatever it takes (replays give the same forecasts)",
+            "0 (default): every sample one update, in order, whatever it takes (replays give the same forecasts)",
             from_value=0.0,
         ),
     ),
