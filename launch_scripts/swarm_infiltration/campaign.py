@@ -175,6 +175,49 @@ def markdown_table(configs: dict[tuple[str, int, str], Config]) -> str:
     return "\n".join(lines)
 
 
+PAIRED_BASELINES = ("dss1", "naive_flee")
+"""What the sequence search is compared with on the same seeds: the paper's DSS-1 and the original code's naive."""
+
+
+def paired(ours: Config, other: Config) -> tuple[Config, Config]:
+    """The two configurations restricted to the seeds both ran (the attacker's start is paired by seed)."""
+    seeds = {r["seed"] for r in ours.rows} & {r["seed"] for r in other.rows}
+    return (
+        Config(ours.scenario, ours.defenders, ours.planner, [r for r in ours.rows if r["seed"] in seeds]),
+        Config(other.scenario, other.defenders, other.planner, [r for r in other.rows if r["seed"] in seeds]),
+    )
+
+
+def sequence_table(configs: dict[tuple[str, int, str], Config]) -> str:
+    """The sequence search (``*_cem``) against DSS-1 and naive_flee on the same seeds (Fisher's exact test)."""
+    lines = [
+        "| scenario | defenders | planner | success | median time to target s | "
+        + " | ".join(f"vs {b}: success, p" for b in PAIRED_BASELINES)
+        + " |",
+        "|---|---|---|---|---|" + "---|" * len(PAIRED_BASELINES),
+    ]
+    for (scenario, defenders, planner), cfg in configs.items():
+        if not planner.endswith("_cem"):
+            continue
+        times = cfg.values("time_to_target_s")
+        cells = []
+        for name in PAIRED_BASELINES:
+            other = configs.get((scenario, defenders, name))
+            if other is None:
+                cells.append("–")
+                continue
+            ours, theirs = paired(cfg, other)
+            gap = f"{ours.successes - theirs.successes:+d}"
+            cells.append(
+                f"{ours.successes}/{ours.n} against {theirs.successes}/{theirs.n}, {_p(fisher_p(ours, theirs), gap)}"
+            )
+        median = f"{np.median(times):.1f}" if times else "–"
+        lines.append(
+            f"| {scenario} | {defenders} | {planner} | {cfg.successes}/{cfg.n} | {median} | {' | '.join(cells)} |"
+        )
+    return "\n".join(lines)
+
+
 def model_table(configs: dict[tuple[str, int, str], Config]) -> str:
     """HAS ellipse coverage and DSS final normalised squared errors per configuration (paper figure 8)."""
     lines = [

@@ -28,6 +28,7 @@ from swarm_infiltration.campaign import (
     mean_interval,
     model_table,
     scenario_order,
+    sequence_table,
     success_interval,
 )
 from swarm_infiltration.launcher import MONTE_CARLO, PLANNERS
@@ -230,7 +231,8 @@ def plot(folder: Path) -> list[Path]:
         "Welch's t test on times to target); bold: significant at ρ = 0.01. Times count successful episodes "
         "only; the number in brackets is how many. Paper values are those its text states (its figures give "
         "no numbers).\n\n"
-        f"{markdown_table(configs)}\n\n## Model quality\n\n{model_table(configs)}\n\n"
+        f"{markdown_table(configs)}\n\n## Sequence search on the same seeds\n\n{sequence_table(configs)}\n\n"
+        f"## Model quality\n\n{model_table(configs)}\n\n"
         + "".join(f"![{name}]({path.name})\n" for name, path in paths.items())
     )
     return [*paths.values(), table]
