@@ -14,9 +14,7 @@ loiter point. Each cycle is an anytime cross-entropy search:
    a plan that does not reach the target within the horizon still has to get there later: once the openings
    of at least ``patience_ticks``/2 have been seen, its expected captures add those of a usual opening (the
    ``patience_quantile`` of the best reaching plan's expected captures over the last ``patience_ticks``), so
-   the attacker waits for a gap that is better than usual, not for one that never comes; the quantile rises
-   to 1 over ``urgency_ticks`` after the first opening, so a model that never sees a good gap (HAS over a
-   swarm that always covers the target) still goes, at the best moment it finds, rather than time out;
+   the attacker waits for a gap that is better than usual, not for one that never comes;
 4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
    swarm are re-scored on a swarm that sees the attacker on their own path, best first, within the budget;
    near candidates that were not re-scored cannot be chosen while a checked one exists.
@@ -75,11 +73,9 @@ class SequencePlanner:
     patience_quantile: float = 0.25
     patience_ticks: int = 900
     risk_slope: float = 0.05
-    urgency_ticks: int = 1800
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
     openings_: deque = field(default_factory=deque, init=False)
-    first_opening_: int | None = field(default=None, init=False)
     rescore_s_: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
@@ -128,9 +124,7 @@ class SequencePlanner:
             self.openings_.popleft()
         if not self.openings_ or tick - self.openings_[0][0] < self.patience_ticks // 2:
             return 0.0
-        waited = min(1.0, (tick - self.first_opening_) / max(self.urgency_ticks, 1))
-        quantile = self.patience_quantile + (1.0 - self.patience_quantile) * waited
-        return float(np.quantile([e for _, e in self.openings_], quantile))
+        return float(np.quantile([e for _, e in self.openings_], self.patience_quantile))
 
     def _score(self, commands, pos, vel, target, reach_radius, hazard: Hazard, later: float):
         paths, accels = track_commands(pos, vel, commands, self.ends_, self.drive_speed, self.max_accel)
@@ -200,8 +194,6 @@ class SequencePlanner:
         chosen, rescored = self._rescore(pool, hazard, later, clock, started)
         if math.isfinite(opening):
             self.openings_.append((tick, opening))
-            if self.first_opening_ is None:
-                self.first_opening_ = tick
         cost_, commands, path, accels, reach, captures, _ = chosen
         per_tick = np.repeat(commands, self.durations, axis=0)
         self.best_, self.best_tick_ = per_tick, tick
