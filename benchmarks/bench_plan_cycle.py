@@ -9,7 +9,7 @@ cycle (the forecast, the hazard, the anytime cross-entropy search within ``--bud
 re-scoring for DSS), cycles 1 tick apart with the attacker at the swarm's edge; median, p95 and worst cycle,
 and the candidates weighed per cycle. The goal is one tick (16.7 ms), so that the attacker replans every tick.
 
-    python benchmarks/bench_plan_cycle.py [--repeats 10] [--budget-ms 9]
+    python benchmarks/bench_plan_cycle.py [--repeats 10] [--budget-ms 12]
 """
 
 from __future__ import annotations
@@ -165,7 +165,7 @@ def measure_sequence(scenario, n: int, budget_ms: float, cycles: int = 60) -> di
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=10)
-    parser.add_argument("--budget-ms", type=float, default=9.0)
+    parser.add_argument("--budget-ms", type=float, default=12.0)
     args = parser.parse_args()
     scenario = load_scenario("hard")
     target = np.array(scenario.target)

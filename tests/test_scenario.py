@@ -1,8 +1,12 @@
-"""Built-in scenarios and user scenario files; malformed or out-of-range files name the offending field."""
+"""Built-in, user and random scenario files; malformed or out-of-range files name the offending field."""
 
+import numpy as np
 import pytest
 
+from swarm_infiltration import cli
+from swarm_sim.random_scenario import RANGES, random_scenario, random_scenario_data
 from swarm_sim.scenario import BUILTIN_WAYPOINTS, ScenarioError, load_scenario
+from swarm_sim.world import reset, step
 
 
 def test_builtin_scenarios_use_the_original_dss_waypoints():
@@ -66,3 +70,39 @@ def test_bad_scenario_files_name_the_field(tmp_path, text, message):
 def test_unknown_scenario_name():
     with pytest.raises(ScenarioError, match="expected one of " + ", ".join(BUILTIN_WAYPOINTS)):
         load_scenario("insane")
+
+
+def test_random_scenarios_are_valid_seeded_and_unlike_the_builtins(tmp_path):
+    shapes = set()
+    for seed in range(40):
+        data = random_scenario_data(seed)
+        assert data == random_scenario_data(seed)  # one seed, one scenario
+        path = tmp_path / f"r{seed}.yaml"
+        assert cli.main(["scenario", "--random", "--seed", str(seed), "--out", str(path)]) == 0
+        scenario = load_scenario(str(path))  # validated like any user file
+        assert scenario == random_scenario(seed)
+        boids = scenario.boids
+        for name in ("separation_radius", "alignment_radius", "cohesion_radius", "waypoint_force"):
+            low, high = RANGES[name]
+            assert low <= getattr(boids, name) <= high
+        assert RANGES["count"][0] <= len(set(scenario.waypoints)) <= RANGES["count"][1]
+        assert scenario.waypoints not in BUILTIN_WAYPOINTS.values()
+        shapes.add((boids.alignment_radius == boids.cohesion_radius, len(scenario.waypoints)))
+        world = reset(scenario, 30, np.random.default_rng(seed))
+        for _ in range(120):
+            world = step(world, np.zeros(2), scenario, 10**9)
+        assert np.all(np.isfinite(world.defender_pos))
+    assert len(shapes) >= 5  # the draws vary: route lengths, unequal r_a and r_c
+    assert random_scenario_data(0) != random_scenario_data(1)
+
+
+def test_scenario_command_copies_a_builtin_and_rejects_bad_use(tmp_path, capsys):
+    out = tmp_path / "medium.yaml"
+    assert cli.main(["scenario", "medium", "--out", str(out)]) == 0
+    assert load_scenario(str(out)).waypoints == load_scenario("medium").waypoints
+    assert cli.main(["scenario"]) == 2
+    assert cli.main(["scenario", "medium", "--random"]) == 2
+    assert cli.main(["scenario", "nowhere.yaml"]) == 2
+    assert cli.main(["scenario", "--random", "--out", str(tmp_path / "no" / "x.yaml")]) == 2
+    errors = capsys.readouterr().err.splitlines()
+    assert len(errors) == 4 and all(line.startswith("swarm-infiltration scenario: error:") for line in errors)

@@ -56,6 +56,7 @@ def test_clearance_is_the_capped_distance_to_the_nearest_defender_of_each_tick()
     rng = np.random.default_rng(4)
     defenders = rng.uniform(0.0, 400.0, (30, 50, 2))
     defenders[7] = rng.uniform(0.0, 4000.0, (50, 2))  # a spread-out tick: coarser cells
+    defenders[3] = rng.normal(200.0, 12.0, (50, 2))  # a dense swarm: the ring search stops early
     paths = rng.uniform(-50.0, 450.0, (30, 64, 2))
     got = clearance(paths, swarm_grids(defenders, 60.0), 60.0)
     brute = np.linalg.norm(paths[:, :, None] - defenders[:, None], axis=3).min(axis=2)

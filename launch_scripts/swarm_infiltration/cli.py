@@ -7,6 +7,7 @@
     swarm-infiltration sweep --out DIR [--scenarios ...] [--defenders ...] [--planners ...] [--repeats N]
                              [--seed N] [--concurrency N | --ray-address ADDR] [--keep-recordings]
     swarm-infiltration plot DIR
+    swarm-infiltration scenario (--random [--seed S] | easy|medium|hard|FILE) [--out FILE]
 
 Exit status: 0 when the command ran (whatever the episode's outcome), 2 for usage errors, 1 when a node
 failed (for ``sweep``: when an episode failed), 130 when a sweep was interrupted (rerun it to resume).
@@ -20,7 +21,7 @@ import signal
 import sys
 from pathlib import Path
 
-from swarm_infiltration import plots, recording, trace
+from swarm_infiltration import plots, recording, scenarios, trace
 from swarm_infiltration import sweep as sweeping
 from swarm_infiltration.launcher import DEFAULT_PLANNER, PLANNERS, Episode, EpisodeConfig, EpisodeFailedError
 from swarm_sim.scenario import ScenarioError, load_scenario
@@ -110,6 +111,7 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--keep-recordings", action="store_true", help="keep each MCAP under DIR/recordings")
     plot = sub.add_parser("plot", help="figures 5-9 and the results table of a sweep folder")
     plot.add_argument("folder", type=Path)
+    scenarios.add_parser(sub)
     return top
 
 
@@ -238,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
         "trace": trace.trace_command,
         "sweep": sweep_command,
         "plot": plots.plot_command,
+        "scenario": scenarios.scenario_command,
     }
     return commands[args.command](args)
 

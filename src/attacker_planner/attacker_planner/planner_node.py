@@ -25,6 +25,7 @@ import sys
 import time
 from typing import Any
 
+import numba
 import numpy as np
 
 from attacker_planner.montecarlo import MonteCarloPlanner
@@ -89,7 +90,7 @@ PARAMETERS = (
         120,
         ParameterDescriptor("model output older than this: naive (paper search) or counted (cem)", from_value=1),
     ),
-    ParameterSpec("budget_ms", 9.0, ParameterDescriptor("cem: wall-clock budget of one plan cycle", from_value=0.0)),
+    ParameterSpec("budget_ms", 12.0, ParameterDescriptor("cem: wall-clock budget of one plan cycle", from_value=0.0)),
     ParameterSpec(
         "failure_cost", 3000.0, ParameterDescriptor("cem: ticks a capture costs (the risk's price)", from_value=0.0)
     ),
@@ -111,6 +112,17 @@ PARAMETERS = (
         PAPER_CONFIDENCE,
         ParameterDescriptor("cem, HAS: the model's ellipse confidence", from_value=0.5, to_value=0.99999999),
     ),
+    ParameterSpec(
+        "threads",
+        1,
+        ParameterDescriptor(
+            "numba threads of the swarm simulations (more than 1 only on idle cores: a parallel kernel waits for "
+            "every thread at its end, and on cores the simulator and the model also use that wait cost 2.2 ms "
+            "simulations 80 ms)",
+            from_value=1,
+            to_value=numba.config.NUMBA_NUM_THREADS,
+        ),
+    ),
 )
 
 
@@ -118,6 +130,7 @@ class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner")
         p = self.declare_parameters(PARAMETERS)
+        numba.set_num_threads(p["threads"])
         self.p = p
         self.kind = p["planner"]
         self.mc = MonteCarloPlanner(

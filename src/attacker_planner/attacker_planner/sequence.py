@@ -62,7 +62,7 @@ class SequencePlanner:
     samples: int = 48
     elite: int = 6
     max_rounds: int = 8
-    budget_s: float = 0.009
+    budget_s: float = 0.012
     max_accel: float = 0.1
     drive_speed: float = 1.0
     init_std: float = 0.35

@@ -4,8 +4,10 @@ from them (:mod:`attacker_planner.plan_cost`). Pure: the node passes states, mod
 
 - :class:`DSSSequence`: the estimated swarm simulated without the attacker (shared by all candidates,
   :class:`~attacker_planner.swarm_forecast.SwarmForecast`, whose simulation is re-anchored on a newer state
-  only every ``reanchor_ticks``), its first ``fresh_ticks`` re-simulated from the newest state every cycle
-  (where a few pixels decide, the forecast starts from what is seen now), and, for the candidates that come
+  only every ``reanchor_ticks``), its first ``fresh_ticks`` re-simulated from a state at most
+  ``fresh_every`` - 1 ticks old (where a few pixels decide, the forecast starts from what is seen now; a
+  60-tick simulation of 240 defenders takes 2.2 ms, a fifth of the cycle, so it is not redone every tick),
+  and, for the candidates that come
   near it, the swarm re-simulated from the newest state with the attacker on the candidate's own path (the
   defenders count it as a flock-mate, as the real ones do).
 - :class:`HASSequence`: the newest ellipse forecast, shifted to the current tick however old it is (a late
@@ -25,7 +27,6 @@ from attacker_planner.plan_cost import DefenderHazard, EllipseHazard
 from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_sim import kernels
-from swarm_sim.world import simulate_swarm
 
 BASE_SIGMA = 0.3
 """px of position error assumed even at lookahead 0 (the forecast's error is measured on top of it)."""
@@ -79,11 +80,14 @@ class DSSSequence:
     reanchor_ticks: int = 60
     chunk: int = 40
     fresh_ticks: int = 60
+    fresh_every: int = 3
     forecast: SwarmForecast = field(init=False)
+    near: SwarmForecast = field(init=False)
     audit: ForecastAudit = field(init=False)
 
     def __post_init__(self) -> None:
         self.forecast = SwarmForecast(self.planner.horizon, self.reanchor_ticks, chunk=self.chunk)
+        self.near = SwarmForecast(self.fresh_ticks, self.fresh_every, chunk=self.fresh_ticks)
         self.audit = ForecastAudit(defender_error)
 
     def observe(self, tick: int, defender_pos: np.ndarray) -> None:
@@ -92,15 +96,11 @@ class DSSSequence:
 
     def plan(self, world: Any, params: np.ndarray, waypoints: np.ndarray, current: int, clock: Callable | None):
         started = clock() if clock is not None else None
-        defenders = self.forecast.positions(
-            world.tick, world.defender_pos, world.defender_vel, current, waypoints, params
-        )
+        state = (world.tick, world.defender_pos, world.defender_vel, current, waypoints, params)
+        defenders = self.forecast.positions(*state)
         fresh = min(self.fresh_ticks, len(defenders))
         if fresh and len(world.defender_pos):
-            near = simulate_swarm(
-                world.defender_pos, world.defender_vel, current, waypoints, params, fresh, self.forecast.waypoint_radius
-            )[:, 0]
-            defenders = np.concatenate([near, defenders[fresh:]])
+            defenders = np.concatenate([self.near.positions(*state)[:fresh], defenders[fresh:]])
         self.audit.record(world.tick, defenders)
 
         def resimulate(accels: np.ndarray) -> np.ndarray:
