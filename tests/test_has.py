@@ -60,6 +60,7 @@ def test_switch_rule_swaps_the_order_list_and_keeps_l1_when_l2_is_worse():
     assert deltas(observed, bad_sigma)[1] == pytest.approx(1.0)
     forecasts = {s.orders[0]: bad_sigma, s.orders[1]: bad_sigma + 50}  # l2 is worse on μ: keep l1
     s._forecast = lambda order, *a: forecasts[order]
+    s.results_ = dict.fromkeys(s.orders)  # both orders fitted
     first = s.orders[0]
     assert np.array_equal(s.forecast(observed, observed, 20), bad_sigma)
     assert s.orders[1] == first and s.switches_ == 1  # the list was swapped
@@ -73,9 +74,10 @@ def test_failed_fits_fall_back_and_never_raise(monkeypatch):
     monkeypatch.setattr(forecast_module, "ARIMA", Broken)
     s = SeriesForecaster()
     history = np.arange(40, dtype=float) * 2.0
+    s.refit(history, history)
+    assert s.failures_ == 1 and s.unfitted() == s.orders
     out = s.forecast(history, history, 5)
     np.testing.assert_allclose(out, 78.0 + 2.0 * np.arange(1, 6))  # constant velocity
-    assert s.failures_ >= 1
 
 
 def medium_100_run(seed: int):
@@ -137,4 +139,20 @@ def test_has_stays_current_under_a_slow_fit(monkeypatch):
                 assert model.forecast_tick_ == model.sample_ticks_[-1]
                 assert np.all(np.isfinite(model.predict(60)))
     assert len(spans) > 20 and max(spans) <= 0.1 + 0.3 + 1e-9
-    assert model.samples_skipped_ > 0 and model.deferred_ > 0
+    assert model.samples_skipped_ > 0 and not any(s.unfitted() for s in model.series_)
+
+
+def test_cold_fits_happen_one_per_update_while_warming_up():
+    """The warm-up fits each series' active order, then the other orders, one per update; after it no update
+    fits cold, and every update forecasts every series."""
+    scenario = load_scenario("medium")
+    world = reset(scenario, 40, np.random.default_rng(1), 0.0)
+    model = EllipseForecaster()
+    unfitted = []
+    while len(unfitted) < 16:
+        world = step(world, np.zeros(2), scenario, 10**9)
+        model.observe(world.defender_pos, world.tick)
+        if world.tick % 10 == 0 and model.update():
+            unfitted.append(sum(len(s.unfitted()) for s in model.series_))
+            assert model.predict(30).shape == (30, 5) and np.all(np.isfinite(model.predict(30)))
+    assert unfitted[:11] == list(range(9, -1, -1)) + [0] and set(unfitted[10:]) == {0}

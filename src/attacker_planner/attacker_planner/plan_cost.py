@@ -11,8 +11,11 @@ being caught at least once, times what being caught costs). The per-tick hazard 
   Rollouts that come near the swarm can be re-scored on an interaction-aware forecast (the defenders see the
   attacker on that rollout's own path).
 - HAS (:class:`EllipseHazard`): the expected defenders met under the forecast ellipse, widened by its measured
-  error, plus the same clearance hazard against the currently observed defenders, extrapolated at constant
-  velocity, for the first ``reflex_ticks`` ticks.
+  error. Over the first ``reflex_ticks`` ticks it hands over from the clearance hazard against the observed
+  defenders, extrapolated at constant velocity (:func:`extrapolate`), with σ that extrapolation's own measured
+  error, to the ellipse: weight 1 - t/reflex_ticks on the defenders the attacker sees, so that a gap among
+  them counts where a few ticks decide, and the ellipse, which cannot show a gap inside the swarm, counts
+  farther ahead.
 """
 
 from __future__ import annotations
@@ -94,38 +97,42 @@ class DefenderHazard:
         return clearance_hazard(base, self.capture_radius, self.sigma), base
 
 
+def extrapolate(defender_pos: np.ndarray, defender_vel: np.ndarray, ticks: int) -> np.ndarray:
+    """Observed defenders (N, 2) moved on at constant velocity for ticks 1..``ticks``: (ticks, N, 2). Each
+    tick a defender moves two half-steps, so about twice its velocity."""
+    steps = np.arange(1, ticks + 1)[:, None, None]
+    return defender_pos[None] + 2.0 * steps * defender_vel[None]
+
+
 @dataclass
 class EllipseHazard:
     """HAS: expected defenders met under the forecast ellipses (H, 5), widened by the measured error (H,),
-    plus the clearance hazard against the observed defenders extrapolated for ``reflex_ticks``."""
+    handing over from the clearance hazard against ``reflex`` (the observed defenders extrapolated,
+    (T, N, 2), σ ``reflex_sigma`` (T,)) over its T ticks (module docstring)."""
 
     ellipses: np.ndarray
     inflation: np.ndarray
     defenders: int
     c_prime: float
     capture_radius: float
-    observed_pos: np.ndarray
-    observed_vel: np.ndarray
-    reflex_ticks: int = 30
-    reflex_sigma: float = 0.5
-    reflex_sigma_per_tick: float = 0.15
+    reflex: np.ndarray
+    reflex_sigma: np.ndarray
     cap: float = 80.0
     grids_: object = field(init=False, repr=False)
     last_clearance_: np.ndarray | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
-        ticks = np.arange(1, self.reflex_ticks + 1)[:, None, None]
-        # each tick a defender moves two half-steps: about twice its velocity
-        self.grids_ = swarm_grids(self.observed_pos[None] + 2.0 * ticks * self.observed_vel[None], self.cap)
+        self.grids_ = swarm_grids(self.reflex, self.cap)
 
     def __call__(self, paths: np.ndarray) -> np.ndarray:
         hazard = ellipse_encounters(
             paths, self.ellipses[: len(paths)], self.defenders, self.c_prime, self.capture_radius, self.inflation
         )
-        near = min(self.reflex_ticks, len(paths))
+        near = min(len(self.reflex), len(paths))
         if near:
             c = clearance(paths[:near], self.grids_, self.cap)
-            sigma = self.reflex_sigma + self.reflex_sigma_per_tick * np.arange(near)
-            hazard[:near] = np.maximum(hazard[:near], clearance_hazard(c, self.capture_radius, sigma))
+            seen = 1.0 - np.arange(near)[:, None] / len(self.reflex)
+            reflex = clearance_hazard(c, self.capture_radius, self.reflex_sigma)
+            hazard[:near] = seen * reflex + (1.0 - seen) * hazard[:near]
             self.last_clearance_ = c
         return hazard

@@ -28,22 +28,16 @@ from typing import Any
 import numba
 import numpy as np
 
-from attacker_planner.montecarlo import MonteCarloPlanner
-from attacker_planner.naive import flee_accel, naive_accel
-from attacker_planner.sequence import SequencePlanner
-from attacker_planner.sequence_models import DSSSequence, HASSequence
-from attacker_planner.swarm_forecast import SwarmForecast
-from swarm_models.has.ellipse import PAPER_CONFIDENCE, chi2_scale
+from attacker_planner.decision import NAIVE, Decider, estimate_of, forecast_of
+from swarm_models.has.ellipse import PAPER_CONFIDENCE
 from swarm_msgs_py.convert import (
     AccelStamped,
     EllipseForecast,
     EpisodeStatus,
     MalformedMessageError,
     SwarmEstimate,
-    WorldArrays,
     WorldState,
     header,
-    unpack_ellipse_forecast,
     unpack_world_state,
 )
 from swarm_msgs_py.diagnostics import OK, WARN, DiagnosticArray, RollingStats, diagnostic_array
@@ -56,9 +50,7 @@ from swarm_msgs_py.runtime import (
     ParameterSpec,
     run_node,
 )
-from swarm_sim.params import BoidsParams
 
-NAIVE = ("naive", "naive_flee")
 PARAMETERS = (
     ParameterSpec("planner", "naive", ParameterDescriptor("decision method", choices=(*NAIVE, "has", "dss"))),
     ParameterSpec(
@@ -104,8 +96,12 @@ PARAMETERS = (
     ),
     ParameterSpec(
         "reflex_ticks",
-        30,
-        ParameterDescriptor("cem, HAS: ticks the observed defenders are extrapolated for", from_value=0),
+        60,
+        ParameterDescriptor(
+            "cem, HAS: ticks over which the plan's hazard hands over from the observed defenders, extrapolated, "
+            "to the ellipse",
+            from_value=1,
+        ),
     ),
     ParameterSpec(
         "has_confidence",
@@ -131,15 +127,8 @@ class PlannerNode(Node):
         super().__init__("planner")
         p = self.declare_parameters(PARAMETERS)
         numba.set_num_threads(p["threads"])
-        self.p = p
+        self.decider = Decider(p)
         self.kind = p["planner"]
-        self.mc = MonteCarloPlanner(
-            np.random.default_rng(p["seed"]), p["rollouts"], p["horizon"], p["action_magnitude"]
-        )
-        self.swarm = SwarmForecast(p["horizon"], p["reanchor_ticks"])
-        self.search = p["search"] if self.kind in ("has", "dss") else "paper"
-        self.sequence = self._sequence(p) if self.search == "cem" else None
-        self.last_plan: Any = None
         self.cmd = self.create_publisher(AccelStamped, "/attacker/cmd_accel", QOS_RELIABLE_LATEST)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
         self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST)
@@ -152,57 +141,14 @@ class PlannerNode(Node):
         self.model: Any = None
         self.phase = EpisodeStatus.PHASE_OBSERVING
         self.planned_tick = -1
-        self.counts = {
-            "decisions": 0,
-            "holds": 0,
-            "naive_fallbacks": 0,
-            "states_dropped": 0,
-            "model_dropped": 0,
-            "no_model": 0,
-        }
+        self.counts = {"decisions": 0, "holds": 0, "states_dropped": 0, "model_dropped": 0}
         self.candidates = RollingStats(300)
         self.cycle = RollingStats(300)
         self.first_decision: float | None = None  # monotonic times of the first and the latest decision
         self.last_decision = 0.0
-        self.warm_up()
+        self.decider.warm_up()
         self.create_timer(0.001, self.decide)
         self.create_timer(1.0, self.publish_diagnostics)
-
-    def _sequence(self, p: dict[str, Any]) -> DSSSequence | HASSequence:
-        planner = SequencePlanner(
-            np.random.default_rng(p["seed"]),
-            budget_s=p["budget_ms"] / 1e3,
-            max_accel=p["action_magnitude"],
-            failure_cost=p["failure_cost"],
-        )
-        if self.kind == "dss":
-            return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])
-        return HASSequence(planner, chi2_scale(p["has_confidence"]), p["reflex_ticks"])
-
-    def warm_up(self) -> None:
-        """Compile (or load) the rollout kernels before the episode, so that the first plan is not late."""
-        here, target = np.array([600.0, 500.0]), np.array([550.0, 500.0])
-        if self.sequence is not None:
-            self._warm_up_sequence(here, target)
-        elif self.kind == "has":
-            self.mc.plan_has(
-                here, np.zeros(2), target, 10.0, np.tile([0.0, 0.0, 1.0, 1.0, 0.0], (self.p["horizon"], 1))
-            )
-        elif self.kind == "dss":
-            swarm = SwarmForecast(self.p["horizon"]).positions(
-                0, np.zeros((2, 2)), np.zeros((2, 2)), 0, np.zeros((1, 2)), BoidsParams().as_array()
-            )
-            self.mc.plan_dss(here, np.zeros(2), target, 10.0, swarm, 6.0)
-
-    def _warm_up_sequence(self, here: np.ndarray, target: np.ndarray) -> None:
-        """One cycle of the sequence search on a small made-up swarm, then a fresh search state."""
-        defenders = here + np.array([[-20.0, 0.0], [-20.0, 8.0]])
-        world = WorldArrays(0, 0, defenders, np.zeros((2, 2)), here, np.zeros(2), target, 10.0, 6.0)
-        if self.kind == "dss":
-            self.sequence.plan(world, BoidsParams().as_array(), target[None], 0, None)
-        else:
-            self.sequence.plan(world, 0, np.tile([530.0, 500.0, 20.0, 10.0, 0.0], (10, 1)), 10**6, None)
-        self.sequence = self._sequence(self.p)
 
     def on_state(self, msg: Any) -> None:
         try:
@@ -210,15 +156,14 @@ class PlannerNode(Node):
         except MalformedMessageError:
             self.counts["states_dropped"] += 1
             return
-        if self.sequence is not None:
-            self.sequence.observe(self.state.tick, self.state.defender_pos)
+        self.decider.observe(self.state)
 
     def on_status(self, msg: Any) -> None:
         self.phase = msg.phase
 
     def on_model(self, msg: Any) -> None:
         try:
-            self.model = _forecast(msg) if self.kind == "has" else estimate_of(msg)
+            self.model = forecast_of(msg) if self.kind == "has" else estimate_of(msg)
         except MalformedMessageError:
             self.counts["model_dropped"] += 1
 
@@ -229,8 +174,8 @@ class PlannerNode(Node):
             return
         self.planned_tick = world.tick
         t0 = time.perf_counter()
-        holding = self.kind not in NAIVE and self.phase == EpisodeStatus.PHASE_OBSERVING
-        accel = np.zeros(2) if holding else self.plan(world)
+        holding = self.decider.learns and self.phase == EpisodeStatus.PHASE_OBSERVING
+        accel = np.zeros(2) if holding else self.decider.plan(world, self.model, time.perf_counter)
         msg = AccelStamped(header=header(world.stamp_ns))
         msg.accel.linear.x, msg.accel.linear.y = float(accel[0]), float(accel[1])
         self.cmd.publish(msg)
@@ -239,121 +184,27 @@ class PlannerNode(Node):
             return
         self.counts["decisions"] += 1
         self.cycle.add((time.perf_counter() - t0) * 1e3)
-        if self.last_plan is not None:
-            self.candidates.add(self.last_plan.candidates)
+        if self.decider.last_plan is not None:
+            self.candidates.add(self.decider.last_plan.candidates)
         self.last_decision = time.monotonic()
         if self.first_decision is None:
             self.first_decision = self.last_decision
 
-    def plan(self, world: Any) -> np.ndarray:
-        model = self.model
-        if self.sequence is not None:  # no naive fallback: without a model output yet, keep still
-            if model is None:
-                self.counts["no_model"] += 1
-                return np.zeros(2)
-            return self.plan_sequence(world, model)
-        if self.kind == "naive_flee":
-            return flee_accel(world.attacker_pos, world.target, world.defender_pos)
-        if self.kind == "naive" or model is None or world.tick - model["tick"] > self.p["stale_ticks"]:
-            if self.kind != "naive":
-                self.counts["naive_fallbacks"] += 1
-            accel = naive_accel(world.attacker_pos, world.target, world.defender_pos, self.p["naive_accel"])
-            norm = np.hypot(*accel)
-            return accel * (self.p["naive_accel"] / norm) if norm > self.p["naive_accel"] else accel
-        horizon = self.p["horizon"]
-        if self.kind == "has":
-            ahead = world.tick - model["tick"]  # the forecast starts at its source tick
-            index = np.clip(np.arange(ahead, ahead + horizon), 0, len(model["forecast"]) - 1)
-            plan = self.mc.plan_has(
-                world.attacker_pos, world.attacker_vel, world.target, world.target_radius, model["forecast"][index]
-            )
-        else:
-            defenders = self.swarm.positions(
-                world.tick,
-                world.defender_pos,
-                world.defender_vel,
-                model["current"],
-                model["waypoints"],
-                model["params"].as_array(),
-            )
-            margin = self.p["collision_margin"]
-            plan = self.mc.plan_dss(
-                world.attacker_pos,
-                world.attacker_vel,
-                world.target,
-                world.target_radius,
-                defenders,
-                world.capture_radius if margin is None else margin,
-            )
-        return plan.action
-
-    def plan_sequence(self, world: Any, model: dict[str, Any]) -> np.ndarray:
-        """One cycle of the sequence search (``search:=cem``) on the newest model output."""
-        if self.kind == "has":
-            plan = self.sequence.plan(world, model["tick"], model["forecast"], self.p["stale_ticks"], time.perf_counter)
-        else:
-            plan = self.sequence.plan(
-                world, model["params"].as_array(), model["waypoints"], model["current"], time.perf_counter
-            )
-        self.last_plan = plan
-        return plan.action
-
     def publish_diagnostics(self) -> None:
         span = self.last_decision - self.first_decision if self.first_decision is not None else 0.0
+        counts = {**self.counts, **self.decider.counts}
         values = {
             "planner": self.kind,
-            **self.counts,
+            **counts,
             "decisions_per_s": (self.counts["decisions"] - 1) / span if span > 0 else 0.0,
             **self.cycle.summary("cycle_ms"),
         }
-        if self.sequence is not None:
-            values.update(self._sequence_diagnostics())
-        level = WARN if self.counts["naive_fallbacks"] or self.counts["states_dropped"] else OK
+        if self.decider.sequence is not None:
+            values.update(self.decider.sequence_diagnostics())
+            values.update(self.candidates.summary("candidates"))
+        level = WARN if counts["naive_fallbacks"] or counts["states_dropped"] else OK
         stamp = self.state.stamp_ns if self.state is not None else 0
         self.diag_pub.publish(diagnostic_array(stamp, f"planner: {self.kind}", values, level))
-
-    def _sequence_diagnostics(self) -> dict[str, Any]:
-        plan = self.last_plan
-        values: dict[str, Any] = {"search": "cem", **self.candidates.summary("candidates")}
-        if self.kind == "has":
-            values["stale_forecasts"] = self.sequence.stale_
-        if plan is not None:
-            values.update(
-                predicted_clearance_px=plan.clearance if np.isfinite(plan.clearance) else -1.0,
-                predicted_ticks_to_target=plan.ticks_to_target if plan.ticks_to_target is not None else -1,
-                predicted_capture_probability=plan.capture_probability,
-                rounds=plan.rounds,
-                rescored=plan.rescored,
-            )
-        values.update({f"forecast_error_px.lag_{lag}": e for lag, e in sorted(self.sequence.audit.error_.items())})
-        return values
-
-
-def _forecast(msg: Any) -> dict[str, Any]:
-    series = unpack_ellipse_forecast(msg)
-    if len(series.forecast) == 0:
-        raise MalformedMessageError("EllipseForecast without forecast")
-    return {"tick": series.source_tick, "forecast": series.forecast}
-
-
-def estimate_of(msg: Any) -> dict[str, Any]:
-    """A SwarmEstimate as what DSS rollouts need; inconsistent or non-finite estimates are malformed."""
-    names, values = list(msg.parameter_names), np.asarray(msg.parameter_values, dtype=np.float64)
-    wps = np.column_stack([msg.waypoint_x, msg.waypoint_y]) if len(msg.waypoint_x) == len(msg.waypoint_y) else None
-    if (
-        len(names) != len(values)
-        or wps is None
-        or len(wps) == 0
-        or not np.all(np.isfinite(values))
-        or not np.all(np.isfinite(wps))
-    ):
-        raise MalformedMessageError("SwarmEstimate arrays are inconsistent or not finite")
-    try:
-        params = BoidsParams().with_values(**dict(zip(names, values.tolist(), strict=True)))
-    except TypeError:
-        raise MalformedMessageError(f"unknown boids parameter in {names}") from None
-    current = msg.current_waypoint if 0 <= msg.current_waypoint < len(wps) else 0
-    return {"tick": msg.source_tick, "params": params, "waypoints": wps, "current": current}
 
 
 def main(args: list[str] | None = None) -> int:

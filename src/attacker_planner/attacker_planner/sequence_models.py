@@ -11,7 +11,9 @@ from them (:mod:`attacker_planner.plan_cost`). Pure: the node passes states, mod
   near it, the swarm re-simulated from the newest state with the attacker on the candidate's own path (the
   defenders count it as a flock-mate, as the real ones do).
 - :class:`HASSequence`: the newest ellipse forecast, shifted to the current tick however old it is (a late
-  forecast is counted, never replaced by naive), widened by its measured error.
+  forecast is counted, never replaced by naive), widened by its measured error, and for the first
+  ``reflex_ticks`` the observed defenders moved on at constant velocity, widened by that extrapolation's
+  measured error.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error
-from attacker_planner.plan_cost import DefenderHazard, EllipseHazard
+from attacker_planner.plan_cost import DefenderHazard, EllipseHazard, extrapolate
 from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_sim import kernels
@@ -128,19 +130,25 @@ class DSSSequence:
 
 @dataclass
 class HASSequence:
-    """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1)."""
+    """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1), with the
+    observed defenders extrapolated for ``reflex_ticks`` where a few ticks decide; both widened by their own
+    error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the extrapolation's)."""
 
     planner: SequencePlanner
     c_prime: float
-    reflex_ticks: int = 30
+    reflex_ticks: int = 60
     audit: ForecastAudit = field(init=False)
+    reflex_audit: ForecastAudit = field(init=False)
     stale_: int = 0
 
     def __post_init__(self) -> None:
         self.audit = ForecastAudit(ellipse_error)
+        lags = tuple(lag for lag in (5, 10, 20, 30, 45, 60, 90) if lag < self.reflex_ticks) + (self.reflex_ticks,)
+        self.reflex_audit = ForecastAudit(defender_error, lags=lags, every=5, prior_per_tick=0.3)
 
     def observe(self, tick: int, defender_pos: np.ndarray) -> None:
         self.audit.observe(tick, defender_pos)
+        self.reflex_audit.observe(tick, defender_pos)
 
     def ellipses(self, tick: int, source_tick: int, forecast: np.ndarray) -> np.ndarray:
         """The forecast's ellipses for ticks tick+1 .. tick+H (the last one held beyond its end)."""
@@ -156,14 +164,15 @@ class HASSequence:
             self.stale_ += 1
         ellipses = self.ellipses(world.tick, source_tick, forecast)
         self.audit.record(world.tick, ellipses)
+        reflex = extrapolate(world.defender_pos, world.defender_vel, self.reflex_ticks)
+        self.reflex_audit.record(world.tick, reflex)
         hazard = EllipseHazard(
             ellipses,
             self.audit.margin(self.planner.horizon),
             len(world.defender_pos),
             self.c_prime,
             world.capture_radius,
-            world.defender_pos,
-            world.defender_vel,
-            reflex_ticks=self.reflex_ticks,
+            reflex,
+            BASE_SIGMA + self.reflex_audit.margin(self.reflex_ticks),
         )
         return _plan(self.planner, world, hazard, clock, started)

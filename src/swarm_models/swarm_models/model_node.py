@@ -152,33 +152,13 @@ class ModelNode(Node):
     def has_cycle(self) -> bool:
         if not self.has.update(self.has_clock):
             return False
-        tick = self.has.forecast_tick_
-        self.out.publish(
-            pack_ellipse_forecast(
-                EllipseSeries(tick, tick_stamp_ns(tick), np.asarray(self.has.history_[-1]), self.has.predict())
-            )
-        )
+        self.out.publish(has_message(self.has))
         return True
 
     def dss_cycle(self) -> bool:
         if not self.dss.iterate():
             return False
-        learner = self.dss.learner
-        wps, current = self.dss.estimated_waypoints()
-        tick = self.dss.states_[-1][0]
-        self.out.publish(
-            SwarmEstimate(
-                header=header(tick_stamp_ns(tick)),
-                source_tick=tick,
-                parameter_names=list(learner.estimate_),
-                parameter_values=[float(v) for v in learner.estimate_.values()],
-                waypoint_x=wps[:, 0].tolist(),
-                waypoint_y=wps[:, 1].tolist(),
-                current_waypoint=current,
-                iteration=learner.iteration_,
-                fit_error=learner.error_ if np.isfinite(learner.error_) else 0.0,
-            )
-        )
+        self.out.publish(dss_message(self.dss))
         return True
 
     def publish_diagnostics(self) -> None:
@@ -210,6 +190,30 @@ class ModelNode(Node):
         level = WARN if self.dropped or values.get("fit_failures", 0) else OK
         stamp = tick_stamp_ns(self.latest.tick) if self.latest is not None else 0
         self.diag_pub.publish(diagnostic_array(stamp, f"swarm_model: {self.kind}", values, level))
+
+
+def has_message(has: EllipseForecaster) -> EllipseForecast:
+    """The HAS model's newest forecast as published on /swarm_model/ellipses."""
+    tick = has.forecast_tick_
+    return pack_ellipse_forecast(EllipseSeries(tick, tick_stamp_ns(tick), np.asarray(has.history_[-1]), has.predict()))
+
+
+def dss_message(dss: DSSModel) -> SwarmEstimate:
+    """The DSS model's newest estimate as published on /swarm_model/estimate."""
+    learner = dss.learner
+    wps, current = dss.estimated_waypoints()
+    tick = dss.states_[-1][0]
+    return SwarmEstimate(
+        header=header(tick_stamp_ns(tick)),
+        source_tick=tick,
+        parameter_names=list(learner.estimate_),
+        parameter_values=[float(v) for v in learner.estimate_.values()],
+        waypoint_x=wps[:, 0].tolist(),
+        waypoint_y=wps[:, 1].tolist(),
+        current_waypoint=current,
+        iteration=learner.iteration_,
+        fit_error=learner.error_ if np.isfinite(learner.error_) else 0.0,
+    )
 
 
 def main(args: list[str] | None = None) -> int:

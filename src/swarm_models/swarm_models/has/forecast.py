@@ -15,10 +15,15 @@ Real time is the point, so statsmodels' ARIMA is driven incrementally:
 A fit or forecast that fails, or gives non-finite values, is counted and falls back to the series' last good
 model or, with none, to a constant-velocity forecast; it never raises.
 
-Real time on any swarm: with a clock and a budget (``update(clock)``, ``budget_s``), every fit, warm or cold,
+Real time on any swarm. A cold fit (the optimizer from scratch: up to seconds on two busy cores, where a
+warm refit takes tens of milliseconds) happens only while the model warms up, one per update: the active
+order of every series first, then the other one. Until its active order is fitted a series forecasts at
+constant velocity, and until its other order is fitted the switch rule keeps l1 (counted as ``deferred_``);
+so after ten updates, long before the observation phase ends, no update waits for a cold fit. An update
+with a cold fit makes no warm refit. With a clock and a budget (``update(clock)``, ``budget_s``), every fit
 stops at the update's deadline (the optimizer's callback ends it after its current iteration, and the
-parameters reached so far are used), a refit starts only while half the budget is left, and an update that
-finds several new samples jumps to the newest: the missed samples are filtered into the current models
+parameters reached so far are used), a warm refit starts only while half the budget is left, and an update
+that finds several new samples jumps to the newest: the missed samples are filtered into the current models
 (``extend``), not refitted one by one. Without a clock every sample is one update, in order, and forecasts
 are a function of the sample series alone (replays and offline evaluation).
 """
@@ -94,12 +99,11 @@ class SeriesForecaster:
         self.seen_[order] = total
 
     def _synced(self, order: tuple, history: np.ndarray, window: np.ndarray) -> Any:
-        """Results of ``order`` that have seen the whole history (extend with what is new, or re-apply)."""
+        """Results of the fitted ``order`` that have seen the whole history (extend with what is new, or
+        re-apply)."""
         total = len(history)
-        results = self.results_.get(order)
-        if results is None:
-            self._fit(order, window, total)
-        elif self.seen_[order] < total:
+        results = self.results_[order]
+        if self.seen_[order] < total:
             new = history[self.seen_[order] :]
             if len(new) <= len(window) // 2:
                 self.results_[order] = _quiet(results.extend, new)
@@ -108,10 +112,15 @@ class SeriesForecaster:
             self.seen_[order] = total
         return self.results_[order]
 
-    def refit(self, history: np.ndarray, window: np.ndarray) -> None:
-        """Warm refit of the active order on the window (keeps the last good model if it fails)."""
+    def unfitted(self) -> list[tuple[int, int, int]]:
+        """The orders of the list that have no model yet, the active one first."""
+        return [order for order in self.orders if order not in self.results_]
+
+    def refit(self, history: np.ndarray, window: np.ndarray, order: tuple | None = None) -> None:
+        """Fit ``order`` (default: the active one) on the window, warm when it has a model and cold when not;
+        keeps the last good model if it fails."""
         try:
-            self._fit(self.orders[0], window, len(history))
+            self._fit(self.orders[0] if order is None else order, window, len(history))
         except Exception:
             self.failures_ += 1
 
@@ -126,25 +135,21 @@ class SeriesForecaster:
             return None
         return values
 
-    def _deferred(self, order: tuple) -> bool:
-        """A first (cold) fit of ``order`` waits for an update with time left once the deadline has passed."""
-        if order in self.results_ or self.deadline_ is None or not self.deadline_():
-            return False
-        self.deferred_ += 1
-        return True
-
     def forecast(self, history: np.ndarray, window: np.ndarray, steps: int) -> np.ndarray:
-        """Forecast ``steps`` samples ahead with the switch rule; never raises. Out of time, a cold fit is
-        deferred: without l1 the last forecast (or constant velocity) stands, without l2 l1's forecast does
-        and the list is not swapped."""
-        if self._deferred(self.orders[0]):
-            chosen = self.last_forecast_ if self.last_forecast_ is not None else self._fallback(history, steps)
+        """Forecast ``steps`` samples ahead with the switch rule; never raises and never fits cold: without a
+        model of l1 the forecast is constant velocity, without one of l2 l1's forecast stands and the list
+        is not swapped (``deferred_``)."""
+        if self.orders[0] not in self.results_:
+            chosen = self._fallback(history, steps)
             self.last_forecast_ = chosen
             return chosen
         first = self._forecast(self.orders[0], history, window, steps)
         chosen = first
         d1 = deltas(window, first) if first is not None else (np.inf, np.inf)
-        if (d1[0] > self.t_mu or d1[1] > self.t_sigma) and not (first is not None and self._deferred(self.orders[1])):
+        wants_second = d1[0] > self.t_mu or d1[1] > self.t_sigma
+        if wants_second and self.orders[1] not in self.results_:
+            self.deferred_ += 1
+        elif wants_second:
             second = self._forecast(self.orders[1], history, window, steps)
             self.orders.reverse()
             self.switches_ += 1
@@ -237,14 +242,28 @@ class EllipseForecaster:
         self.forecast_tick_ = self.sample_ticks_[-1]
         return True
 
+    def _cold_fit(self) -> tuple[int, tuple] | None:
+        """The next (series, order) that the warm-up fits: every series' active order, then the others."""
+        for rank in range(2):
+            for k, series in enumerate(self.series_):
+                unfitted = series.unfitted()
+                if len(unfitted) > 1 - rank:
+                    return k, unfitted[0]
+        return None
+
     def _update_to(self, history: np.ndarray, elapsed: Callable[[], float] | None) -> None:
         window = history[-self.window :]
         refit = self.updates_ % len(PARAMETERS)
         deadline = None if elapsed is None else (lambda: elapsed() >= self.budget_s)
+        for series in self.series_:
+            series.deadline_ = deadline
+        cold = self._cold_fit()
+        if cold is not None:
+            k, order = cold
+            self.series_[k].refit(history[:, k], window[:, k], order)
         rows = []
         for k, series in enumerate(self.series_):
-            series.deadline_ = deadline
-            if k == refit and series.results_:
+            if cold is None and k == refit and series.results_:
                 if elapsed is None or elapsed() < self.budget_s / 2:
                     series.refit(history[:, k], window[:, k])
                 else:
@@ -281,5 +300,5 @@ class EllipseForecaster:
 
     @property
     def deferred_(self) -> int:
-        """Cold fits put off to a later update for want of time."""
+        """Switch-rule checks that kept l1 because l2 had no model yet (the warm-up)."""
         return sum(s.deferred_ for s in self.series_)

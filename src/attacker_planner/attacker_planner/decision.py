@@ -1,0 +1,182 @@
+"""The planner's decision without a node: from a world state and the newest model output to an acceleration,
+for every planner of ``swarm-planner`` (naive, naive_flee; HAS or DSS with the paper's Monte Carlo search,
+section 3.3, or our sequence search, :mod:`attacker_planner.sequence`). The node
+(:mod:`attacker_planner.planner_node`) wires it to topics; the offline episode loop
+(:mod:`swarm_infiltration.offline`) drives it directly. Pure apart from the clock it is given.
+
+Model outputs arrive as messages and are read by :func:`forecast_of` (HAS) and :func:`estimate_of` (DSS),
+which reject inconsistent ones as malformed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from attacker_planner.montecarlo import MonteCarloPlanner
+from attacker_planner.naive import flee_accel, naive_accel
+from attacker_planner.sequence import SequencePlan, SequencePlanner
+from attacker_planner.sequence_models import DSSSequence, HASSequence
+from attacker_planner.swarm_forecast import SwarmForecast
+from swarm_models.has.ellipse import chi2_scale
+from swarm_msgs_py.convert import MalformedMessageError, WorldArrays, unpack_ellipse_forecast
+from swarm_sim.params import BoidsParams
+
+NAIVE = ("naive", "naive_flee")
+
+
+class Decider:
+    """One planner's decisions, configured by the planner node's parameters ``p`` (name -> value)."""
+
+    def __init__(self, p: dict[str, Any]) -> None:
+        self.p = p
+        self.kind = p["planner"]
+        self.mc = MonteCarloPlanner(
+            np.random.default_rng(p["seed"]), p["rollouts"], p["horizon"], p["action_magnitude"]
+        )
+        self.swarm = SwarmForecast(p["horizon"], p["reanchor_ticks"])
+        self.search = p["search"] if self.kind in ("has", "dss") else "paper"
+        self.sequence = self._sequence() if self.search == "cem" else None
+        self.last_plan: SequencePlan | None = None
+        self.counts = {"naive_fallbacks": 0, "no_model": 0}
+
+    @property
+    def learns(self) -> bool:
+        """Whether this planner needs a model (and holds still while the episode observes)."""
+        return self.kind not in NAIVE
+
+    def _sequence(self) -> DSSSequence | HASSequence:
+        p = self.p
+        planner = SequencePlanner(
+            np.random.default_rng(p["seed"]),
+            budget_s=p["budget_ms"] / 1e3,
+            max_accel=p["action_magnitude"],
+            failure_cost=p["failure_cost"],
+        )
+        if self.kind == "dss":
+            return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])
+        return HASSequence(planner, chi2_scale(p["has_confidence"]), p["reflex_ticks"])
+
+    def warm_up(self) -> None:
+        """Compile (or load) the rollout kernels before the episode, so that the first plan is not late."""
+        here, target = np.array([600.0, 500.0]), np.array([550.0, 500.0])
+        if self.sequence is not None:
+            defenders = here + np.array([[-20.0, 0.0], [-20.0, 8.0]])
+            world = WorldArrays(0, 0, defenders, np.zeros((2, 2)), here, np.zeros(2), target, 10.0, 6.0)
+            if self.kind == "dss":
+                self.sequence.plan(world, BoidsParams().as_array(), target[None], 0, None)
+            else:
+                self.sequence.plan(world, 0, np.tile([530.0, 500.0, 20.0, 10.0, 0.0], (10, 1)), 10**6, None)
+            self.sequence = self._sequence()  # a fresh search state
+        elif self.kind == "has":
+            self.mc.plan_has(
+                here, np.zeros(2), target, 10.0, np.tile([0.0, 0.0, 1.0, 1.0, 0.0], (self.p["horizon"], 1))
+            )
+        elif self.kind == "dss":
+            swarm = SwarmForecast(self.p["horizon"]).positions(
+                0, np.zeros((2, 2)), np.zeros((2, 2)), 0, np.zeros((1, 2)), BoidsParams().as_array()
+            )
+            self.mc.plan_dss(here, np.zeros(2), target, 10.0, swarm, 6.0)
+
+    def observe(self, world: Any) -> None:
+        """Every state, whether planned from or not (the sequence search measures its forecasts' error)."""
+        if self.sequence is not None:
+            self.sequence.observe(world.tick, world.defender_pos)
+
+    def plan(self, world: Any, model: dict[str, Any] | None, clock: Callable[[], float] | None) -> np.ndarray:
+        """The acceleration for ``world`` given the newest model output (None before the first)."""
+        if self.sequence is not None:  # no naive fallback: without a model output yet, keep still
+            if model is None:
+                self.counts["no_model"] += 1
+                return np.zeros(2)
+            return self._plan_sequence(world, model, clock)
+        if self.kind == "naive_flee":
+            return flee_accel(world.attacker_pos, world.target, world.defender_pos)
+        if self.kind == "naive" or model is None or world.tick - model["tick"] > self.p["stale_ticks"]:
+            if self.kind != "naive":
+                self.counts["naive_fallbacks"] += 1
+            accel = naive_accel(world.attacker_pos, world.target, world.defender_pos, self.p["naive_accel"])
+            norm = np.hypot(*accel)
+            return accel * (self.p["naive_accel"] / norm) if norm > self.p["naive_accel"] else accel
+        horizon = self.p["horizon"]
+        if self.kind == "has":
+            ahead = world.tick - model["tick"]  # the forecast starts at its source tick
+            index = np.clip(np.arange(ahead, ahead + horizon), 0, len(model["forecast"]) - 1)
+            plan = self.mc.plan_has(
+                world.attacker_pos, world.attacker_vel, world.target, world.target_radius, model["forecast"][index]
+            )
+        else:
+            defenders = self.swarm.positions(
+                world.tick,
+                world.defender_pos,
+                world.defender_vel,
+                model["current"],
+                model["waypoints"],
+                model["params"].as_array(),
+            )
+            margin = self.p["collision_margin"]
+            plan = self.mc.plan_dss(
+                world.attacker_pos,
+                world.attacker_vel,
+                world.target,
+                world.target_radius,
+                defenders,
+                world.capture_radius if margin is None else margin,
+            )
+        return plan.action
+
+    def _plan_sequence(self, world: Any, model: dict[str, Any], clock: Callable[[], float] | None) -> np.ndarray:
+        """One cycle of the sequence search (``search:=cem``) on the newest model output."""
+        if self.kind == "has":
+            plan = self.sequence.plan(world, model["tick"], model["forecast"], self.p["stale_ticks"], clock)
+        else:
+            plan = self.sequence.plan(world, model["params"].as_array(), model["waypoints"], model["current"], clock)
+        self.last_plan = plan
+        return plan.action
+
+    def sequence_diagnostics(self) -> dict[str, Any]:
+        """What the sequence search's last plan predicted, and its forecasts' measured error."""
+        plan = self.last_plan
+        values: dict[str, Any] = {"search": "cem"}
+        if self.kind == "has":
+            values["stale_forecasts"] = self.sequence.stale_
+        if plan is not None:
+            values.update(
+                predicted_clearance_px=plan.clearance if np.isfinite(plan.clearance) else -1.0,
+                predicted_ticks_to_target=plan.ticks_to_target if plan.ticks_to_target is not None else -1,
+                predicted_capture_probability=plan.capture_probability,
+                rounds=plan.rounds,
+                rescored=plan.rescored,
+            )
+        values.update({f"forecast_error_px.lag_{lag}": e for lag, e in sorted(self.sequence.audit.error_.items())})
+        return values
+
+
+def forecast_of(msg: Any) -> dict[str, Any]:
+    """An EllipseForecast as what HAS rollouts need; one without forecast is malformed."""
+    series = unpack_ellipse_forecast(msg)
+    if len(series.forecast) == 0:
+        raise MalformedMessageError("EllipseForecast without forecast")
+    return {"tick": series.source_tick, "forecast": series.forecast}
+
+
+def estimate_of(msg: Any) -> dict[str, Any]:
+    """A SwarmEstimate as what DSS rollouts need; inconsistent or non-finite estimates are malformed."""
+    names, values = list(msg.parameter_names), np.asarray(msg.parameter_values, dtype=np.float64)
+    wps = np.column_stack([msg.waypoint_x, msg.waypoint_y]) if len(msg.waypoint_x) == len(msg.waypoint_y) else None
+    if (
+        len(names) != len(values)
+        or wps is None
+        or len(wps) == 0
+        or not np.all(np.isfinite(values))
+        or not np.all(np.isfinite(wps))
+    ):
+        raise MalformedMessageError("SwarmEstimate arrays are inconsistent or not finite")
+    try:
+        params = BoidsParams().with_values(**dict(zip(names, values.tolist(), strict=True)))
+    except TypeError:
+        raise MalformedMessageError(f"unknown boids parameter in {names}") from None
+    current = msg.current_waypoint if 0 <= msg.current_waypoint < len(wps) else 0
+    return {"tick": msg.source_tick, "params": params, "waypoints": wps, "current": current}
