@@ -14,10 +14,7 @@ loiter point. Each cycle is an anytime cross-entropy search:
    a plan that does not reach the target within the horizon still has to get there later: once the openings
    of at least ``patience_ticks``/2 have been seen, its expected captures add those of a usual opening (the
    ``patience_quantile`` of the best reaching plan's expected captures over the last ``patience_ticks``), so
-   the attacker waits for a gap that is better than usual, not for one that never comes; but never more
-   than a capture probability of ``patience_cap``: over a swarm where every opening seen from afar is
-   deadly, waiting must not look as deadly as going (traced captures at 240 defenders: with waiting priced
-   at P = 0.9999, a plan with P = 0.9999 reaching the target won on its expected captures);
+   the attacker waits for a gap that is better than usual, not for one that never comes;
 4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
    swarm are re-scored on a swarm that sees the attacker on their own path, best first, within the budget;
    near candidates that were not re-scored cannot be chosen while a checked one exists.
@@ -75,7 +72,6 @@ class SequencePlanner:
     reach_margin: float = 2.0
     patience_quantile: float = 0.25
     patience_ticks: int = 900
-    patience_cap: float = 0.8
     risk_slope: float = 0.05
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
@@ -128,8 +124,7 @@ class SequencePlanner:
             self.openings_.popleft()
         if not self.openings_ or tick - self.openings_[0][0] < self.patience_ticks // 2:
             return 0.0
-        usual = float(np.quantile([e for _, e in self.openings_], self.patience_quantile))
-        return min(usual, -math.log1p(-self.patience_cap)) if self.patience_cap < 1.0 else usual
+        return float(np.quantile([e for _, e in self.openings_], self.patience_quantile))
 
     def _score(self, commands, pos, vel, target, reach_radius, hazard: Hazard, later: float):
         paths, accels = track_commands(pos, vel, commands, self.ends_, self.drive_speed, self.max_accel)
