@@ -139,7 +139,7 @@ def test_has_stays_current_under_a_slow_fit(monkeypatch):
                 assert model.forecast_tick_ == model.sample_ticks_[-1]
                 assert np.all(np.isfinite(model.predict(60)))
     assert len(spans) > 20 and max(spans) <= 0.1 + 0.3 + 1e-9
-    assert model.samples_skipped_ > 0 and not any(s.unfitted() for s in model.series_)
+    assert model.samples_skipped_ > 0 and model.deferred_ > 0 and not any(s.unfitted() for s in model.series_)
 
 
 def test_cold_fits_happen_one_per_update_while_warming_up():
