@@ -54,6 +54,7 @@ class Decider:
             budget_s=p["budget_ms"] / 1e3,
             max_accel=p["action_magnitude"],
             failure_cost=p["failure_cost"],
+            encounter_ticks=p["encounter_ticks"],
         )
         if self.kind == "dss":
             return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])

@@ -3,11 +3,19 @@
 
 A rollout that reaches the target after T ticks costs T; one that does not costs H + (its final distance) /
 (the attacker's top speed), an optimistic time to go. The risk is the expected number of captures on the way,
-E = Σ_t γ^t·h_t over the ticks before the target, priced as ``failure_cost``·(1 - exp(-E)) ticks (the chance of
-being caught at least once, times what being caught costs). The per-tick hazard h_t comes from the model:
+E = Σ_t γ^t·λ_t / τ over the ticks before the target, priced as ``failure_cost``·(1 - exp(-E)) ticks (the chance of
+being caught at least once, times what being caught costs). λ_t is the model's capture intensity at tick t
+(-log of the chance of not being caught then); τ (``encounter_ticks``) is how many consecutive ticks one
+encounter lasts: the forecast's error persists from one tick to the next (it is one simulated future, off by
+a drift), so the ticks of one near pass are not independent chances to be caught, and summing them as such
+made every way through a dense swarm look certain death (P(caught) 0.99 and more for every plan at 240
+defenders, waiting included, so that the ranking no longer meant anything). The per-tick intensity comes
+from the model:
 
 - DSS (:class:`DefenderHazard`): clearance c_t to the nearest forecast defender; with σ_t the forecast's
-  measured error at that lookahead, h_t = exp(-(c_t - r)²/(2σ_t²)) for c_t > r (capture radius), 1 within it.
+  measured error at that lookahead and the true clearance taken as N(c_t, σ_t²), the chance that it is above
+  the capture radius r is Φ((c_t - r)/σ_t), so λ_t = -log Φ((c_t - r)/σ_t): log 2 on the capture circle,
+  vanishing outside it, growing without bound inside.
   Rollouts that come near the swarm can be re-scored on an interaction-aware forecast (the defenders see the
   attacker on that rollout's own path).
 - HAS (:class:`EllipseHazard`): the expected defenders met under the forecast ellipse, widened by its measured
@@ -24,6 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.special import log_ndtr
 
 from attacker_planner.clearance import clearance, ellipse_encounters, swarm_grids
 
@@ -32,9 +41,9 @@ TOP_SPEED = 2.2
 
 
 def clearance_hazard(c: np.ndarray, capture_radius: float, sigma: np.ndarray) -> np.ndarray:
-    """Chance per tick that a defender predicted ``c`` px away is within ``capture_radius`` (σ: error, px)."""
-    gap = np.maximum(c - capture_radius, 0.0)
-    return np.exp(-0.5 * (gap / sigma[: len(c), None]) ** 2)
+    """Capture intensity per tick, -log Φ((c - r)/σ), of a nearest defender predicted ``c`` px away (σ: the
+    forecast's error at that lookahead, px; r: ``capture_radius``)."""
+    return -log_ndtr((c - capture_radius) / sigma[: len(c), None])
 
 
 def time_to_go(paths: np.ndarray, target: np.ndarray, reach_radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -46,11 +55,13 @@ def time_to_go(paths: np.ndarray, target: np.ndarray, reach_radius: float) -> tu
     return np.where(reach < paths.shape[0], reach + 1.0, paths.shape[0] + final / TOP_SPEED), reach
 
 
-def expected_captures(hazard: np.ndarray, reach: np.ndarray, discount: float) -> np.ndarray:
-    """E = Σ_{t <= reach} γ^t·h_t per rollout; hazard (H, V)."""
+def expected_captures(
+    hazard: np.ndarray, reach: np.ndarray, discount: float, encounter_ticks: float = 1.0
+) -> np.ndarray:
+    """E = Σ_{t <= reach} γ^t·λ_t / τ per rollout; hazard λ (H, V), τ ``encounter_ticks``."""
     ticks = np.arange(hazard.shape[0])[:, None]
     weights = np.where(ticks <= reach[None, :], discount ** ticks.astype(np.float64), 0.0)
-    return np.sum(hazard * weights, axis=0)
+    return np.sum(hazard * weights, axis=0) / encounter_ticks
 
 
 @dataclass

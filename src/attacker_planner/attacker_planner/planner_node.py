@@ -87,6 +87,15 @@ PARAMETERS = (
         "failure_cost", 3000.0, ParameterDescriptor("cem: ticks a capture costs (the risk's price)", from_value=0.0)
     ),
     ParameterSpec(
+        "encounter_ticks",
+        10.0,
+        ParameterDescriptor(
+            "cem: consecutive ticks of one near pass, counted as one chance to be caught (the forecast's error "
+            "persists from tick to tick)",
+            from_value=1.0,
+        ),
+    ),
+    ParameterSpec(
         "interaction",
         True,
         ParameterDescriptor("cem, DSS: re-score candidates near the swarm on a swarm that sees the attacker"),

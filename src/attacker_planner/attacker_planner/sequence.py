@@ -9,7 +9,8 @@ loiter point. Each cycle is an anytime cross-entropy search:
    start), plus fixed families: full speed to the target, holding, waiting 1..K segments then going, and
    full speed at ±30°, ±60°, ±90° off the target bearing and away from it;
 2. every round scores its candidates (:mod:`attacker_planner.plan_cost`: time to target plus the price of the
-   expected captures), refits a Gaussian to the best ``elite`` and samples the next round from it;
+   expected captures, one near pass of ``encounter_ticks`` ticks counting as one encounter), refits a
+   Gaussian to the best ``elite`` and samples the next round from it;
 3. rounds stop at ``budget_s`` on the injected clock (or ``max_rounds``); the best plan so far is always there;
    a plan that does not reach the target within the horizon still has to get there later: once the openings
    of at least ``patience_ticks``/2 have been seen, its expected captures add those of a usual opening (the
@@ -73,6 +74,7 @@ class SequencePlanner:
     patience_quantile: float = 0.25
     patience_ticks: int = 900
     risk_slope: float = 0.05
+    encounter_ticks: float = 10.0
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
     openings_: deque = field(default_factory=deque, init=False)
@@ -130,7 +132,7 @@ class SequencePlanner:
         paths, accels = track_commands(pos, vel, commands, self.ends_, self.drive_speed, self.max_accel)
         ticks, reach = time_to_go(paths, target, reach_radius)
         h = hazard(paths)
-        captures = expected_captures(h, reach, self.discount)
+        captures = expected_captures(h, reach, self.discount, self.encounter_ticks)
         captures = np.where(reach < paths.shape[0], captures, captures + later)  # not there yet: the usual risk
         return ticks + self.risk_cost(captures), paths, accels, reach, captures
 
@@ -226,7 +228,7 @@ class SequencePlanner:
             h, _ = hazard.rescore(item[2][:, None], item[3][:, None])
             if clock is not None:
                 self.rescore_s_ += 0.2 * (clock() - t0 - self.rescore_s_)
-            captures = expected_captures(h, np.array([item[4]]), self.discount)[0]
+            captures = expected_captures(h, np.array([item[4]]), self.discount, self.encounter_ticks)[0]
             if item[4] >= self.horizon:
                 captures += later
             ticks = item[0] - self.risk_cost(item[5])
