@@ -1,4 +1,7 @@
-"""The workspace builds with colcon, and an installed executable runs exactly where ``ros2 run`` finds it."""
+"""The workspace builds with colcon, and an installed executable runs exactly where ``ros2 run`` finds it.
+
+Without ROS 2: the four ament_python packages (the interface package ``swarm_msgs`` needs ament_cmake and
+rosidl; ``tests/test_ros2.py`` builds all five against a real ROS 2)."""
 
 from __future__ import annotations
 
@@ -27,6 +30,8 @@ def install_base(tmp_path_factory) -> Path:
             "build",
             "--base-paths",
             str(REPO / "src"),
+            "--packages-skip",
+            "swarm_msgs",
             "--build-base",
             str(base / "build"),
             "--install-base",

@@ -23,6 +23,18 @@ def test_each_package_is_ament_python(pkg):
     assert (REPO / "colcon.meta").is_file()
 
 
+def test_the_interface_package_generates_every_msg_file():
+    root = REPO / "src/swarm_msgs"
+    manifest = ET.parse(root / "package.xml").getroot()
+    assert manifest.findtext("name") == "swarm_msgs" and manifest.find("export/build_type").text == "ament_cmake"
+    assert manifest.findtext("member_of_group") == "rosidl_interface_packages"
+    cmake = (root / "CMakeLists.txt").read_text()
+    files = sorted(path.name for path in (root / "msg").glob("*.msg"))
+    assert files and all(f'"msg/{name}"' in cmake for name in files)
+    # swarm_msgs_py ships the same files (a link, not a copy)
+    assert (REPO / "src/swarm_msgs_py/msg").resolve() == (root / "msg").resolve()
+
+
 def _imports(path):
     tree = ast.parse(path.read_text())
     for node in ast.walk(tree):
