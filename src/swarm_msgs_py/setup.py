@@ -11,7 +11,7 @@ setup(
     version="0.1.0",
     packages=[*find_packages(exclude=["test"]), f"{package_name}.msg"],
     package_dir={f"{package_name}.msg": "msg"},
-    package_data={f"{package_name}.msg": ["*.msg"]},
+    package_data={f"{package_name}.msg": ["*.msg"], f"{package_name}.srv": ["*.srv"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),

@@ -1,4 +1,6 @@
-"""Message definitions: the ROS 2 Jazzy standard types from ``rosbags`` plus our ``swarm_msgs`` .msg files.
+"""Message definitions: the ROS 2 Jazzy standard types from ``rosbags``, our ``swarm_msgs`` .msg files, and
+the ``rcl_interfaces`` parameter services (``srv/``, which rosbags does not ship) as their ``_Request`` and
+``_Response`` messages (``rcl_interfaces/srv/GetParameters_Request``, as rosidl names them).
 
 Everything else (DDS types, MCAP schema text, type hashes, converters) is derived from the type store built
 here, so that no message definition is ever written twice (ARCHITECTURE.md section 3).
@@ -18,6 +20,7 @@ CUSTOM_PACKAGE = "swarm_msgs"
 MSG_DIR = Path(__file__).resolve().parent / "msg"
 if not MSG_DIR.is_dir():  # source checkout: msg/ sits beside the Python package
     MSG_DIR = Path(__file__).resolve().parent.parent / "msg"
+SRV_DIR = Path(__file__).resolve().parent / "srv"
 
 
 def custom_type_names() -> list[str]:
@@ -25,14 +28,33 @@ def custom_type_names() -> list[str]:
     return [f"{CUSTOM_PACKAGE}/msg/{path.stem}" for path in sorted(MSG_DIR.glob("*.msg"))]
 
 
+def service_type_names() -> list[str]:
+    """Full names (``rcl_interfaces/srv/Name``) of the services of ``srv/``, one per ``.srv`` file."""
+    return [f"rcl_interfaces/srv/{path.stem}" for path in sorted(SRV_DIR.glob("*.srv"))]
+
+
+def _service_types(name: str) -> dict:
+    """The ``_Request`` and ``_Response`` messages of one ``.srv`` file, under rosidl's names."""
+    package, _, base = name.split("/")
+    request, response = (SRV_DIR / f"{base}.srv").read_text().split("\n---\n")
+    types = {}
+    for suffix, text in (("_Request", request), ("_Response", response)):
+        # parsed as pkg/msg/ (where its field types live, as in rosidl), filed under pkg/srv/
+        parsed = get_types_from_msg(text, f"{package}/msg/{base}{suffix}")
+        types.update({f"{name}{suffix}": fields for fields in parsed.values()})
+    return types
+
+
 @cache
 def typestore() -> Typestore:
-    """The ROS 2 Jazzy type store with every custom ``.msg`` file registered."""
+    """The ROS 2 Jazzy type store with every custom ``.msg`` file and every ``.srv`` file registered."""
     store = get_typestore(Stores.ROS2_JAZZY)
     types = {}
     for name in custom_type_names():
         text = (MSG_DIR / f"{name.rsplit('/', 1)[1]}.msg").read_text()
         types.update(get_types_from_msg(text, name))
+    for name in service_type_names():
+        types.update(_service_types(name))
     store.register(types)
     return store
 

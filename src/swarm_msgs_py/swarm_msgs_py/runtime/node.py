@@ -28,8 +28,10 @@ from cyclonedds.topic import Topic
 from swarm_msgs_py.definitions import type_hash
 from swarm_msgs_py.runtime.arguments import RosArguments, UsageError, parse_ros_arguments, resolve_topic
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig, discovery_from_env
+from swarm_msgs_py.runtime.parameter_services import ParameterServices
 from swarm_msgs_py.runtime.parameters import ParameterDescriptor, ParameterSpec, coerce
 from swarm_msgs_py.runtime.qos import QOS_LATCHED, QoSProfile, as_profile, to_dds_qos
+from swarm_msgs_py.runtime.services import Service
 from swarm_msgs_py.runtime.types import message_type, ros_type_name
 
 _ANY_STATE = SampleState.Any | ViewState.Any | InstanceState.Any
@@ -92,8 +94,8 @@ class Context:
             self._node_info_type(
                 node_namespace=node.get_namespace(),
                 node_name=node.get_name(),
-                reader_gid_seq=[self.gid(s.reader) for s in node.subscriptions],
-                writer_gid_seq=[self.gid(p.writer) for p in node.publishers],
+                reader_gid_seq=[self.gid(e.reader) for e in (*node.subscriptions, *node.services)],
+                writer_gid_seq=[self.gid(e.writer) for e in (*node.publishers, *node.services)],
             )
             for node in self.nodes
         ]
@@ -311,8 +313,11 @@ class Node:
         self._overrides = args.overrides_for(self._name, self._namespace)
         self._parameters: dict[str, Any] = {}
         self._specs: dict[str, ParameterSpec] = {}
+        self._live: dict[str, Callable[[Any], None]] = {}
+        self.parameter_services: ParameterServices | None = None
         self.publishers: list[Publisher] = []
         self.subscriptions: list[Subscription] = []
+        self.services: list[Service] = []
         self.timers: list[Timer] = []
         self._logger = _make_logger(self.get_fully_qualified_name(), args.log_level)
         self.context.nodes.append(self)
@@ -368,13 +373,49 @@ class Node:
             raise KeyError(f"parameter {name!r} is not declared")
         return self._parameters[name]
 
-    def set_parameter(self, name: str, value: Any) -> None:
+    def parameter_specs(self) -> dict[str, ParameterSpec]:
+        """Every declared parameter's spec, by name, in declaration order."""
+        return dict(self._specs)
+
+    def allow_live_change(self, name: str, apply: Callable[[Any], None]) -> None:
+        """Let ``name`` change while the node runs (``ros2 param set``): ``apply(value)`` puts a checked new
+        value into effect. Every other parameter is read once at start and stays read-only."""
+        if name not in self._specs:
+            raise KeyError(f"parameter {name!r} is not declared")
+        self._live[name] = apply
+
+    def is_live(self, name: str) -> bool:
+        return name in self._live and not self._specs[name].descriptor.read_only
+
+    def check_parameter(self, name: str, value: Any) -> Any:
+        """``value`` in the parameter's type if ``name`` may be set to it now; else a UsageError that says why."""
         spec = self._specs.get(name)
         if spec is None:
-            raise KeyError(f"parameter {name!r} is not declared")
-        if spec.descriptor.read_only:
-            raise UsageError(f"parameter '{name}' of node '{self._name}' is read-only")
-        self._parameters[name] = coerce(spec, value, self._name)
+            raise UsageError(f"parameter '{name}' is not declared by node '{self._name}'")
+        if not self.is_live(name):
+            live = ", ".join(sorted(n for n in self._live if self.is_live(n))) or "none"
+            raise UsageError(
+                f"parameter '{name}' of node '{self._name}' is read-only while the node runs "
+                f"(it is read at start; these can change: {live})"
+            )
+        return coerce(spec, value, self._name)
+
+    def set_parameter(self, name: str, value: Any) -> None:
+        """Set a live parameter (:meth:`allow_live_change`) and put it into effect; UsageError if refused."""
+        checked = self.check_parameter(name, value)
+        try:
+            self._live[name](checked)
+        except Exception as exc:
+            where = f"parameter '{name}' of node '{self._name}'"
+            raise UsageError(f"{where} = {value!r} could not be applied: {exc}") from exc
+        self._parameters[name] = checked
+
+    def start_parameter_services(self) -> ParameterServices:
+        """Serve this node's parameters to ROS 2 tools (:mod:`.parameter_services`); ``run_node`` calls it
+        once the node is built."""
+        if self.parameter_services is None:
+            self.parameter_services = ParameterServices(self)
+        return self.parameter_services
 
     def check_undeclared_overrides(self) -> None:
         """Refuse parameters given for this node that it never declared (typos must not pass silently)."""
@@ -413,6 +454,15 @@ class Node:
         self.context.announce()
         return sub
 
+    def create_service(self, srv_type: str, name: str, handler: Callable[[Any], dict[str, Any]]) -> Service:
+        """Serve ``srv_type`` (``pkg/srv/Type``) at ``name`` (relative names are the node's own:
+        ``list_parameters`` is ``/<namespace>/<node>/list_parameters``); see :mod:`.services`."""
+        full = name if name.startswith("/") else f"{self.get_fully_qualified_name()}/{name}"
+        service = Service(self, srv_type, full, handler)
+        self.services.append(service)
+        self.context.announce()
+        return service
+
     def create_timer(self, timer_period_sec: float, callback: Callable[[], None], *, catch_up: bool = False) -> Timer:
         timer = Timer(timer_period_sec, callback, catch_up)
         self.timers.append(timer)
@@ -426,9 +476,10 @@ class Node:
 
     def destroy_node(self) -> None:
         """Delete this node's readers, writers and timers and withdraw it from the ROS graph."""
-        for sub in self.subscriptions:
+        for sub in (*self.subscriptions, *self.services):
             sub.destroy()
         self.subscriptions.clear()
+        self.services.clear()
         self.publishers.clear()
         self.timers.clear()
         if self in self.context.nodes:

@@ -38,7 +38,7 @@ def spin_once(node: _node.Node | None = None, timeout_sec: float | None = None) 
     for timer in timers:
         timer.fire_if_due(now)
     for n in list(ctx.nodes):
-        for sub in list(n.subscriptions):
+        for sub in (*n.subscriptions, *n.services):
             sub.take_and_dispatch()
 
 
@@ -98,6 +98,7 @@ def run_node(
         threadpool_limits(limits=1)
         node = factory()
         node.check_undeclared_overrides()
+        node.start_parameter_services()
     except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         _node.shutdown()

@@ -70,19 +70,14 @@ def _field(desc: tuple[Nodetype, Any]) -> tuple[Any, dataclasses.Field]:
     return (t.sequence[sub, size] if size else t.sequence[sub]), dataclasses.field(default_factory=list)
 
 
-@cache
-def message_type(name: str) -> type[IdlStruct]:
-    """The DDS message class of a ROS type, built once from its definition.
-
-    Parameters
-    ----------
-    name : str
-        ``pkg/msg/Name`` (or ``pkg/Name``), a custom swarm_msgs type or a ROS 2 Jazzy standard type.
-    """
-    full = normalize_type_name(name)
+def _struct(full: str, leading: tuple[tuple[str, Any], ...] = ()) -> type[IdlStruct]:
+    """The ``@final`` IdlStruct of a ROS type under its DDS name, with ``leading`` (name, IDL type) fields first."""
     consts, fields = typestore().fielddefs[full]
     class_name = full.rsplit("/", 1)[1]
     namespace = IdlMeta.__prepare__(class_name, (IdlStruct,), typename=dds_type_name(full))
+    for field_name, idl in leading:
+        namespace["__annotations__"][field_name] = idl
+        namespace[field_name] = dataclasses.field(default=0)
     for field_name, desc in fields:
         idl, field = _field(desc)
         namespace["__annotations__"][field_name] = idl
@@ -93,6 +88,30 @@ def message_type(name: str) -> type[IdlStruct]:
         setattr(cls, const_name, value)
     cls.__ros_type__ = full
     return cls
+
+
+@cache
+def message_type(name: str) -> type[IdlStruct]:
+    """The DDS message class of a ROS type, built once from its definition.
+
+    Parameters
+    ----------
+    name : str
+        ``pkg/msg/Name`` (or ``pkg/Name``), a custom swarm_msgs type or a ROS 2 Jazzy standard type.
+    """
+    return _struct(normalize_type_name(name))
+
+
+REQUEST_HEADER = (("client_id", t.uint64), ("sequence_number", t.int64))
+"""What rmw_cyclonedds_cpp puts before a service request or reply (``cdds_request_header_t``): the client's
+request writer id and the request's sequence number, which the reply repeats so that the client can match it."""
+
+
+@cache
+def service_wire_type(name: str) -> type[IdlStruct]:
+    """The DDS class of a service's ``_Request`` or ``_Response`` message as it travels on its ``rq/``/``rr/``
+    topic: :data:`REQUEST_HEADER`, then the message's fields, under the message's DDS type name."""
+    return _struct(normalize_type_name(name), REQUEST_HEADER)
 
 
 def ros_type_name(cls: type[IdlStruct]) -> str:
