@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_infiltration.launcher import PLANNERS
+from attacker_planner.episode_graph import PLANNERS
 from swarm_infiltration.offline import OfflineEpisode
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario

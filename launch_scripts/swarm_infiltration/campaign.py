@@ -17,7 +17,7 @@ import numpy as np
 from scipy import stats
 from statsmodels.stats.proportion import proportion_confint
 
-from swarm_infiltration.launcher import MONTE_CARLO, PAPER_MONTE_CARLO, PLANNERS
+from attacker_planner.episode_graph import MONTE_CARLO, PAPER_MONTE_CARLO, PLANNERS
 from swarm_infiltration.sweep import COLUMNS, LEARNED, RESULTS_FILE
 
 LEVEL = 0.99

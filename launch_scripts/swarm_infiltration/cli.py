@@ -21,9 +21,10 @@ import signal
 import sys
 from pathlib import Path
 
+from attacker_planner.episode_graph import DEFAULT_PLANNER, PLANNERS
 from swarm_infiltration import plots, recording, scenarios, trace
 from swarm_infiltration import sweep as sweeping
-from swarm_infiltration.launcher import DEFAULT_PLANNER, PLANNERS, Episode, EpisodeConfig, EpisodeFailedError
+from swarm_infiltration.launcher import Episode, EpisodeConfig, EpisodeFailedError
 from swarm_sim.scenario import ScenarioError, load_scenario
 
 

@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from attacker_planner.episode_graph import DEFAULT_PLANNER, MONTE_CARLO, OBSERVE_TICKS, START_TIMEOUT_S, node_parameters
 from swarm_msgs_py import __version__
 from swarm_msgs_py.convert import EpisodeStatus
 from swarm_msgs_py.diagnostics import DiagnosticArray, values_of
@@ -29,31 +30,12 @@ from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_LATCHED, Context, Node, spin_
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig
 from swarm_sim.scenario import load_scenario
 
-PAPER_MONTE_CARLO = ("has", "dss1", "dss3")
-"""The paper's planners: a model, then constant-action Monte Carlo (``search:=paper``)."""
-SEQUENCE = ("has_cem", "dss1_cem", "dss3_cem")
-"""Our planners: the same models, then the sequence search (``search:=cem``, :mod:`attacker_planner.sequence`)."""
-MONTE_CARLO = (*PAPER_MONTE_CARLO, *SEQUENCE)
-"""Planners that learn a model (and observe first); the others are naive baselines."""
-PLANNERS = ("naive", "naive_flee", *MONTE_CARLO)
-DEFAULT_PLANNER = "dss1_cem"
-"""What ``run`` uses unless told: the strongest planner of the committed campaign (docs/results)."""
-
-
-def model_of(planner: str) -> str:
-    """The model node's ``model`` for a model-based planner: has, dss1 or dss3."""
-    return planner.removesuffix("_cem")
-
-
 MODULES = {
     "simulator": "swarm_sim.simulator_node",
     "model": "swarm_models.model_node",
     "planner": "attacker_planner.planner_node",
     "recorder": "swarm_infiltration.recorder",
 }
-OBSERVE_TICKS = 1000
-"""l of paper 4.2.2: HAS and DSS observe the swarm this long before the attacker may move."""
-START_TIMEOUT_S = 60.0
 
 
 class EpisodeFailedError(RuntimeError):
@@ -77,30 +59,18 @@ class EpisodeConfig:
 
     def node_commands(self) -> dict[str, list[str]]:
         """The command line of each node of this episode."""
-        mc = self.planner in MONTE_CARLO
-        sim = {
-            "scenario": self.scenario,
-            "defenders": self.defenders,
-            "seed": self.seed,
-            "rate_hz": self.rate_hz,
-            "time_limit_s": self.time_limit_s,
-            "observe_ticks": OBSERVE_TICKS if mc else 0,
-            "max_accel": 0.1 if mc else 0.5,
-            "start_timeout_s": START_TIMEOUT_S,
-            "expected_subscribers": 1 + mc + (self.record is not None),
-        }
-        if self.start_bearing_deg is not None:
-            sim["start_bearing_deg"] = self.start_bearing_deg
-        nodes = {"simulator": _args(sim, self.sim_params)}
-        if mc:
-            nodes["model"] = _args(
-                {"model": model_of(self.planner), "seed": self.seed, "observe_ticks": OBSERVE_TICKS},
-                self.model_params,
-            )
-        planner = {"planner": "dss" if self.planner.startswith("dss") else model_of(self.planner), "seed": self.seed}
-        if mc:
-            planner["search"] = "cem" if self.planner in SEQUENCE else "paper"
-        nodes["planner"] = _args(planner, self.planner_params)
+        params = node_parameters(
+            self.planner,
+            self.scenario,
+            self.defenders,
+            self.seed,
+            self.rate_hz,
+            self.time_limit_s,
+            self.start_bearing_deg,
+            recorders=self.record is not None,
+        )
+        extra = {"simulator": self.sim_params, "model": self.model_params, "planner": self.planner_params}
+        nodes = {name: _args(values, extra[name]) for name, values in params.items()}
         if self.record is not None:
             meta = {
                 **asdict(self),

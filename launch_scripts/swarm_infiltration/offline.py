@@ -28,8 +28,8 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from attacker_planner.decision import Decider, estimate_of, forecast_of
+from attacker_planner.episode_graph import MONTE_CARLO, OBSERVE_TICKS, SEQUENCE, model_of
 from attacker_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
-from swarm_infiltration.launcher import MONTE_CARLO, OBSERVE_TICKS, SEQUENCE, model_of
 from swarm_infiltration.recording import LEAD_TICKS, dss_errors, has_coverage
 from swarm_models.dss import DSSModel
 from swarm_models.has.forecast import EllipseForecaster
@@ -57,7 +57,7 @@ def _percentiles(values: list[float], name: str) -> dict[str, float | None]:
 
 @dataclass
 class OfflineEpisode:
-    """One episode of ``planner`` (a name of :data:`swarm_infiltration.launcher.PLANNERS`) on ``scenario``."""
+    """One episode of ``planner`` (a name of :data:`attacker_planner.episode_graph.PLANNERS`) on ``scenario``."""
 
     scenario: Scenario
     defenders: int

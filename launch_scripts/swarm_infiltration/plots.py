@@ -18,6 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from attacker_planner.episode_graph import MONTE_CARLO, PLANNERS
 from swarm_infiltration.campaign import (
     LEVEL,
     Config,
@@ -31,7 +32,6 @@ from swarm_infiltration.campaign import (
     sequence_table,
     success_interval,
 )
-from swarm_infiltration.launcher import MONTE_CARLO, PLANNERS
 from swarm_infiltration.sweep import LEARNED, RESULTS_FILE
 
 LABELS = {

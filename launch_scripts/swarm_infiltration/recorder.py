@@ -1,8 +1,10 @@
 """``swarm-record``: records every topic of the graph to MCAP with the ROS 2 profile (ARCHITECTURE.md 8).
 
 Schemas are ``ros2msg`` text with dependencies, messages are the CDR bytes exactly as received (no decode and
-re-encode), channels carry ``offered_qos_profiles`` (rosbag2 Jazzy's YAML) and ``topic_type_hash``, and a
-metadata record holds the episode's configuration, seed and software version. The file is written in
+re-encode), channels carry ``offered_qos_profiles`` (rosbag2 Jazzy's YAML) and ``topic_type_hash``, a
+``rosbag2`` metadata record holds what rosbag2 writes there (so ``ros2 bag info`` and ``ros2 bag play`` read
+the file as one of their own), and a ``swarm_infiltration`` one the episode's configuration, seed and
+software version. The file is written in
 chunks of ``chunk_size`` bytes, each flushed to the file as it completes, so a recorder killed with SIGKILL
 leaves a file that is readable up to its last complete chunk; a clean stop (SIGINT, SIGTERM, or the episode's outcome
 plus ``stop_after_outcome_s``) writes the indexes and summary.
@@ -34,6 +36,8 @@ from swarm_msgs_py.topics import TOPICS
 
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
 METADATA_NAME = "swarm_infiltration"
+ROS_DISTRO = "jazzy"
+"""The ROS 2 distribution whose message definitions and rosbag2 format the recordings follow."""
 
 PARAMETERS = (
     ParameterSpec("output", "episode.mcap", ParameterDescriptor("MCAP file to write")),
@@ -60,6 +64,27 @@ def offered_qos_yaml(qos: QoSProfile) -> str:
     return yaml.safe_dump([profile], sort_keys=False)
 
 
+def rosbag2_metadata(file_name: str, start_ns: int) -> dict[str, str]:
+    """The ``rosbag2`` metadata record that rosbag2's MCAP storage (Jazzy) writes and ``ros2 bag info`` reads:
+    the bag's metadata (version 9) as YAML, and ``ROS_DISTRO`` for older readers. Counts, duration and topics
+    are left to the file's summary, from which rosbag2 takes them anyway."""
+    bag = {
+        "version": 9,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": 0},
+        "starting_time": {"nanoseconds_since_epoch": start_ns},
+        "message_count": 0,
+        "topics_with_message_count": [],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [file_name],
+        "files": [],
+        "custom_data": {},
+        "ros_distro": ROS_DISTRO,
+    }
+    return {"serialized_metadata": yaml.safe_dump(bag, sort_keys=False), "ROS_DISTRO": ROS_DISTRO}
+
+
 class Recorder(Node):
     def __init__(self) -> None:
         super().__init__("recorder")
@@ -80,6 +105,7 @@ class Recorder(Node):
         self.stream = path.open("wb")  # the writer flushes it after every chunk
         self.writer = Writer(self.stream, chunk_size=p["chunk_size"], compression=CompressionType.ZSTD)
         self.writer.start(profile="ros2", library=f"swarm-infiltration {__version__}")
+        self.writer.add_metadata("rosbag2", rosbag2_metadata(path.name, time.time_ns()))
         self.writer.add_metadata(
             METADATA_NAME,
             {

@@ -257,6 +257,8 @@ def report(rec: Recording) -> dict[str, Any]:
         "ticks": final.tick if final else (worlds[-1][1].tick if worlds else None),
         "time_to_target_s": final.elapsed_s if final and final.outcome == "reached" else None,
         "config": {k: cfg.get(k) for k in ("planner", "scenario", "defenders", "seed", "rate_hz")},
+        "configured": bool(cfg),
+        "defenders_seen": len(worlds[0][1].defender_pos) if worlds else None,
         "tick_interval_ms": _percentiles(intervals.tolist()),
         "tick_jitter_ms_p99": float(np.percentile(np.abs(intervals - period_ms), 99)) if len(intervals) else None,
         "simulator": diagnostics.get("simulator", {}),
@@ -301,14 +303,21 @@ def report_command(args: argparse.Namespace) -> int:
 
 
 def format_report(r: dict[str, Any]) -> str:
+    outcome = f"{r['outcome']} at tick {r['ticks']}" if r["outcome"] else f"no outcome (last tick {r['ticks']})"
     lines = [
-        f"{r['file']}{' (truncated)' if r['truncated'] else ''}: {r['outcome']} at tick {r['ticks']}"
+        f"{r['file']}{' (truncated)' if r['truncated'] else ''}: {outcome}"
         + (f", time to target {r['time_to_target_s']:.2f} s" if r["time_to_target_s"] else "")
     ]
     cfg = r["config"]
-    lines.append(
-        f"planner {cfg['planner']}, scenario {cfg['scenario']}, {cfg['defenders']} defenders, seed {cfg['seed']}"
-    )
+    if r["configured"]:
+        lines.append(
+            f"planner {cfg['planner']}, scenario {cfg['scenario']}, {cfg['defenders']} defenders, seed {cfg['seed']}"
+        )
+    else:
+        lines.append(
+            f"no episode configuration in the file (not written by swarm-record); "
+            f"{r['defenders_seen']} defenders in /swarm/state"
+        )
     sim = r["simulator"]
     if sim:
         lines.append(

@@ -34,7 +34,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from swarm_infiltration.launcher import MONTE_CARLO, OBSERVE_TICKS, START_TIMEOUT_S
+from attacker_planner.episode_graph import MONTE_CARLO, OBSERVE_TICKS, START_TIMEOUT_S
 from swarm_infiltration.recording import read_recording, report
 from swarm_models.dss import VARIANTS
 from swarm_msgs_py import __version__

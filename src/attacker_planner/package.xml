@@ -11,6 +11,9 @@
   <exec_depend>swarm_models</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2bag</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

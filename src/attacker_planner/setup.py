@@ -1,5 +1,7 @@
 """ament_python setup for attacker_planner, used by `colcon build` and `ros2 run attacker_planner <exe>`."""
 
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "attacker_planner"
@@ -11,6 +13,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
+        (f"share/{package_name}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -25,6 +25,8 @@ from swarm_msgs_py.convert import MalformedMessageError, WorldArrays, unpack_ell
 from swarm_sim.params import BoidsParams
 
 NAIVE = ("naive", "naive_flee")
+LIVE = ("rollouts", "budget_ms", "failure_cost", "encounter_ticks")
+"""Parameters that can change while the planner runs (:meth:`Decider.tune`, ``ros2 param set``)."""
 
 
 class Decider:
@@ -41,6 +43,17 @@ class Decider:
         self.sequence = self._sequence() if self.search == "cem" else None
         self.last_plan: SequencePlan | None = None
         self.counts = {"naive_fallbacks": 0, "no_model": 0}
+
+    def tune(self, name: str, value: Any) -> None:
+        """Put a checked new value of a :data:`LIVE` parameter into effect from the next decision on."""
+        if name not in LIVE:
+            raise KeyError(f"parameter {name!r} cannot change while the planner runs")
+        self.p[name] = value
+        self.mc.rollouts = self.p["rollouts"]
+        if self.sequence is not None:
+            self.sequence.planner.budget_s = self.p["budget_ms"] / 1e3
+            self.sequence.planner.failure_cost = self.p["failure_cost"]
+            self.sequence.planner.encounter_ticks = self.p["encounter_ticks"]
 
     @property
     def learns(self) -> bool:

@@ -16,19 +16,22 @@ two searches:
   attacker on that candidate's path. Its diagnostics report the plan's predicted clearance, time to target
   and capture probability, and the candidates evaluated.
 
-Every command is stamped with the stamp of the state it was computed from.
+Every command is stamped with the stamp of the state it was computed from. ``rollouts``, ``budget_ms``,
+``failure_cost`` and ``encounter_ticks`` can change while it runs (``ros2 param set``); the others are read
+at start.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from functools import partial
 from typing import Any
 
 import numba
 import numpy as np
 
-from attacker_planner.decision import NAIVE, Decider, estimate_of, forecast_of
+from attacker_planner.decision import LIVE, NAIVE, Decider, estimate_of, forecast_of
 from swarm_models.has.ellipse import PAPER_CONFIDENCE
 from swarm_msgs_py.convert import (
     AccelStamped,
@@ -137,6 +140,8 @@ class PlannerNode(Node):
         p = self.declare_parameters(PARAMETERS)
         numba.set_num_threads(p["threads"])
         self.decider = Decider(p)
+        for name in LIVE:
+            self.allow_live_change(name, partial(self.decider.tune, name))
         self.kind = p["planner"]
         self.cmd = self.create_publisher(AccelStamped, "/attacker/cmd_accel", QOS_RELIABLE_LATEST)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
