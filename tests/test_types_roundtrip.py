@@ -98,3 +98,18 @@ def test_message_classes_have_ros_defaults_and_constants():
     assert message_type("rmw_dds_common/msg/Gid")().data == bytes(16)
     assert message_type("swarm_msgs/msg/WorldState")().defender_x == []
     assert message_type("swarm_msgs/msg/WorldState").__idl_typename__ == "swarm_msgs::msg::dds_::WorldState_"
+
+
+def test_the_defender_poses_encoded_by_rosbags_decode_in_cyclonedds_as_the_world():
+    from swarm_sim import views
+    from swarm_sim.scenario import load_scenario
+    from swarm_sim.world import reset
+
+    world = reset(load_scenario("medium"), 40, np.random.default_rng(3))
+    msg = deserialize(views.PoseArray, views.defender_poses_cdr(world, 12_345_678_901))
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (12, 345_678_901, "world")
+    got = np.array([[p.position.x, p.position.y] for p in msg.poses])
+    np.testing.assert_array_equal(got, world.defender_pos)
+    heading = np.array([2 * np.arctan2(p.orientation.z, p.orientation.w) for p in msg.poses])
+    expected = np.arctan2(world.defender_vel[:, 1], world.defender_vel[:, 0])
+    np.testing.assert_allclose(np.angle(np.exp(1j * (heading - expected))), 0.0, atol=1e-12)

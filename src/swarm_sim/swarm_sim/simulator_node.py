@@ -149,10 +149,10 @@ class Simulator(Node):
         step(self.world, np.zeros(2), self.scenario, self.time_limit_ticks)
         for build in (
             lambda: views.world_state(self.world, self.scenario, stamp),
-            lambda: views.defender_poses(self.world, stamp),
             lambda: views.world_markers(self.world, self.scenario, stamp),
         ):
             build().serialize()
+        views.defender_poses_cdr(self.world, stamp)
 
     # commands -------------------------------------------------------------------------------------------------
     def on_command(self, msg: Any) -> None:
@@ -275,7 +275,7 @@ class Simulator(Node):
 
     def publish_poses(self) -> None:
         stamp = self.sim_stamp_ns()
-        self.poses_pub.publish(views.defender_poses(self.world, stamp))
+        self.poses_pub.publish_raw(views.defender_poses_cdr(self.world, stamp))
         self.attacker_pub.publish(views.attacker_pose(self.world, stamp))
 
     def publish_markers(self) -> None:

@@ -1,13 +1,19 @@
 """The world in messages: the swarm_msgs/WorldState snapshot, and standard-type views for ROS tools and other
-robots (geometry_msgs poses with orientation = heading, visualization_msgs markers for RViz and Foxglove)."""
+robots (geometry_msgs poses with orientation = heading, visualization_msgs markers for RViz and Foxglove).
+
+The defenders' PoseArray is encoded by rosbags' CDR serializer from the ROS 2 Jazzy definition and sent as
+raw bytes: 240 poses take about 0.5 ms there against 2-4.5 ms through cyclonedds-python's serializer (the
+same bytes), which left the simulator no slack to publish it at its rate."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
-from swarm_msgs_py.convert import WorldArrays, header, pack_world_state
+from swarm_msgs_py.convert import FRAME_ID, WorldArrays, header, pack_world_state
+from swarm_msgs_py.definitions import typestore
 from swarm_msgs_py.runtime import message_type
 from swarm_sim.scenario import Scenario
 from swarm_sim.world import World
@@ -41,24 +47,50 @@ def world_state(world: World, scenario: Scenario, stamp_ns: int) -> Any:
     return pack_world_state(world_arrays(world, scenario, stamp_ns))
 
 
-def _poses(pos: np.ndarray, vel: np.ndarray) -> list[Any]:
+def _poses(pos: np.ndarray, vel: np.ndarray, types: Any) -> list[Any]:
+    """Poses (orientation = heading, about +z) as instances of ``types``' Pose, Point and Quaternion."""
     half = np.arctan2(vel[:, 1], vel[:, 0]) / 2.0
     return [
-        Pose(position=Point(x=x, y=y), orientation=Quaternion(z=z, w=w))
+        types.Pose(position=types.Point(x=x, y=y, z=0.0), orientation=types.Quaternion(x=0.0, y=0.0, z=z, w=w))
         for x, y, z, w in zip(
             pos[:, 0].tolist(), pos[:, 1].tolist(), np.sin(half).tolist(), np.cos(half).tolist(), strict=True
         )
     ]
 
 
-def defender_poses(world: World, stamp_ns: int) -> Any:
-    """geometry_msgs/PoseArray of the defenders (orientation = heading, about +z)."""
-    return PoseArray(header=header(stamp_ns), poses=_poses(world.defender_pos, world.defender_vel))
+class _RosbagsTypes:
+    """The geometry_msgs classes of rosbags' type store (for its CDR serializer)."""
+
+    def __init__(self) -> None:
+        store = typestore()
+        self.store = store
+        self.Pose = store.types["geometry_msgs/msg/Pose"]
+        self.Point = store.types["geometry_msgs/msg/Point"]
+        self.Quaternion = store.types["geometry_msgs/msg/Quaternion"]
+        self.PoseArray = store.types["geometry_msgs/msg/PoseArray"]
+        self.Header = store.types["std_msgs/msg/Header"]
+        self.Time = store.types["builtin_interfaces/msg/Time"]
+
+
+_ROSBAGS = _RosbagsTypes()
+_DDS = SimpleNamespace(Pose=Pose, Point=Point, Quaternion=Quaternion)
+
+
+def defender_poses_cdr(world: World, stamp_ns: int) -> bytes:
+    """geometry_msgs/PoseArray of the defenders, as CDR bytes with the encapsulation header (module docstring)."""
+    t = _ROSBAGS
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg = t.PoseArray(
+        header=t.Header(stamp=t.Time(sec=sec, nanosec=nanosec), frame_id=FRAME_ID),
+        poses=_poses(world.defender_pos, world.defender_vel, t),
+    )
+    return bytes(t.store.serialize_cdr(msg, "geometry_msgs/msg/PoseArray"))
 
 
 def attacker_pose(world: World, stamp_ns: int) -> Any:
     """geometry_msgs/PoseStamped of the attacker."""
-    return PoseStamped(header=header(stamp_ns), pose=_poses(world.attacker_pos[None], world.attacker_vel[None])[0])
+    pose = _poses(world.attacker_pos[None], world.attacker_vel[None], _DDS)[0]
+    return PoseStamped(header=header(stamp_ns), pose=pose)
 
 
 def _marker(
