@@ -14,9 +14,11 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from swarm_msgs_py.definitions import custom_type_names, type_hash
 from swarm_msgs_py.topics import TOPICS
@@ -73,14 +75,28 @@ def workspace(ros_env, tmp_path_factory) -> dict[str, str]:
     return env
 
 
-def ros2(env: dict[str, str], domain_id: int | None, *args: str, timeout: float = 60) -> str:
-    """Run a ``ros2`` command (no daemon) on ``domain_id``; its stdout, or an assertion with its output."""
+def ros2(env: dict[str, str], domain_id: int | None, *args: str, timeout: float = 60, check: bool = True) -> str:
+    """Run a ``ros2`` command on ``domain_id``; its stdout (with ``check``: an assertion unless it succeeds)."""
     env = dict(env)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     proc = subprocess.run(["ros2", *args], env=env, capture_output=True, text=True, timeout=timeout)
-    assert proc.returncode == 0, f"ros2 {' '.join(args)}: {proc.stdout[-2000:]}{proc.stderr[-2000:]}"
+    assert proc.returncode == 0 or not check, f"ros2 {' '.join(args)}: {proc.stdout[-2000:]}{proc.stderr[-2000:]}"
     return proc.stdout
+
+
+def wait_for_graph(env: dict[str, str], domain_id: int, nodes: tuple[str, ...], subscribers: dict[str, int]) -> None:
+    """Until ``ros2 node list`` shows ``nodes`` and each topic of ``subscribers`` has that many subscriptions
+    (nodes take seconds to start on a busy machine)."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        ready = set(nodes) <= set(ros2(env, domain_id, "node", "list", "--no-daemon").split())
+        for topic, count in subscribers.items():
+            info = ros2(env, domain_id, "topic", "info", "--no-daemon", topic, check=False) if ready else ""
+            ready = ready and f"Subscription count: {count}" in info
+        if ready:
+            return
+    raise AssertionError(f"nodes {nodes} and subscriptions {subscribers} not seen in 120 s")
 
 
 def stop(*procs: subprocess.Popen) -> None:
@@ -167,3 +183,137 @@ def test_an_rclpy_node_subscribes_to_every_topic_of_the_graph(workspace, node_en
     assert proc.returncode == 0, proc.stderr[-3000:]
     seen = json.loads(proc.stdout.strip().splitlines()[-1])
     assert all(seen.values()), seen
+
+
+def test_ros2_param_lists_gets_describes_dumps_and_sets_on_every_node(workspace, node_env, domain_id):
+    nodes = [
+        start(["swarm-sim", "--ros-args", "-p", "defenders:=12", "-p", "time_limit_s:=600.0"], node_env),
+        start(["swarm-model", "--ros-args", "-p", "model:=has"], node_env),
+        start(["swarm-planner", "--ros-args", "-p", "planner:=dss", "-p", "search:=cem"], node_env),
+    ]
+
+    def param(*args: str) -> str:
+        return ros2(workspace, domain_id, "param", args[0], "--no-daemon", *args[1:], timeout=90)
+
+    try:
+        wait_for_graph(workspace, domain_id, ("/simulator", "/swarm_model", "/planner"), {})
+        for node, name, shown in [
+            ("/simulator", "defenders", "Integer value is: 12"),
+            ("/swarm_model", "model", "String value is: has"),
+            ("/planner", "budget_ms", "Double value is: 12.0"),
+        ]:
+            assert name in param("list", node).split()
+            assert shown in param("get", node, name)
+            assert f"Parameter name: {name}" in param("describe", node, name)
+            dumped = yaml.safe_load(param("dump", node))
+            assert name in dumped[node]["ros__parameters"] and "use_sim_time" in dumped[node]["ros__parameters"]
+        echo = ["ros2", "topic", "echo", "--once", "--no-daemon", "/parameter_events"]
+        events = subprocess.Popen(
+            [*echo, "rcl_interfaces/msg/ParameterEvent"],
+            env=dict(workspace, ROS_DOMAIN_ID=str(domain_id)),
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        deadline = time.monotonic() + 90
+        while events.poll() is None and time.monotonic() < deadline:  # each set publishes an event
+            assert "Set parameter successful" in param("set", "/planner", "budget_ms", "8.0")
+        if events.poll() is None:
+            events.kill()
+        heard = events.communicate(timeout=15)[0]
+        assert events.returncode == 0 and "node: /planner" in heard, heard
+        assert "Double value is: 8.0" in param("get", "/planner", "budget_ms")
+        assert "Read only: true" in param("describe", "/simulator", "defenders")
+        refused = param("set", "/simulator", "defenders", "20")
+        assert "Setting parameter failed" in refused and "read-only while the node runs" in refused
+        invalid = param("set", "/planner", "budget_ms", "abc")
+        assert "Setting parameter failed" in invalid and "expected a float >= 0" in invalid
+        assert "Integer value is: 12" in param("get", "/simulator", "defenders")
+        assert all(n.poll() is None for n in nodes), "a node exited"
+    finally:
+        stop(*nodes)
+
+
+def test_ros2_bag_info_reads_our_recording_and_bag_play_drives_our_nodes(workspace, node_env, domain_id, tmp_path):
+    bag = tmp_path / "episode.mcap"
+    run = [sys.executable, "-m", "swarm_infiltration.cli", "run", "--planner", "naive", "--defenders", "12"]
+    run += ["--time-limit-s", "5", "--record", str(bag), "--domain-id", str(domain_id)]
+    proc = subprocess.run(run, env=node_env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    info = ros2(workspace, None, "bag", "info", str(bag))
+    assert "ROS Distro:        jazzy" in info and "swarm_msgs/msg/WorldState" in info, info
+    nodes = [
+        start(["swarm-model", "--ros-args", "-p", "model:=has", "-p", "window:=10"], node_env),
+        start(["swarm-planner", "--ros-args", "-p", "planner:=naive"], node_env),
+    ]
+    env = dict(workspace, ROS_DOMAIN_ID=str(domain_id))
+    echoes: list[subprocess.Popen] = []
+    try:
+        wait_for_graph(workspace, domain_id, ("/swarm_model", "/planner"), {"/swarm/state": 2})
+        heard_topics = {"/swarm_model/ellipses": "swarm_msgs/msg/EllipseForecast"}
+        heard_topics["/attacker/cmd_accel"] = "geometry_msgs/msg/AccelStamped"
+        for topic, kind in heard_topics.items():
+            echo = ["ros2", "topic", "echo", "--once", "--no-daemon", topic, kind]
+            echoes.append(subprocess.Popen(echo, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+        wait_for_graph(workspace, domain_id, (), dict.fromkeys(heard_topics, 1))
+        play = ["bag", "play", "--disable-keyboard-controls", str(bag), "--topics", "/swarm/state"]
+        ros2(workspace, domain_id, *play, "/episode/status", "/clock", timeout=60)
+        deadline = time.monotonic() + 60
+        while any(e.poll() is None for e in echoes) and time.monotonic() < deadline:
+            time.sleep(0.1)  # the echoes print what they heard and exit
+    finally:
+        for echo in echoes:
+            if echo.poll() is None:
+                echo.kill()
+        heard = [echo.communicate(timeout=15)[0] for echo in echoes]
+        stop(*nodes)
+    assert all(e.returncode == 0 for e in echoes), heard
+    assert "observed_xc:" in heard[0] and "accel:" in heard[1], heard
+
+
+def test_a_bag_recorded_by_ros2_bag_record_is_read_by_report_and_replay(workspace, node_env, domain_id, tmp_path):
+    topics = ["/clock", "/swarm/state", "/episode/status", "/attacker/cmd_accel", "/swarm/defender_poses"]
+    env = dict(workspace, ROS_DOMAIN_ID=str(domain_id))
+    recorder = subprocess.Popen(
+        ["ros2", "bag", "record", "-s", "mcap", "-o", str(tmp_path / "bag"), *topics],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    sim = start(["swarm-sim", "--ros-args", "-p", "defenders:=12", "-p", "time_limit_s:=4.0"], node_env)
+    planner = start(["swarm-planner", "--ros-args", "-p", "planner:=naive"], node_env)
+    try:
+        sim.communicate(timeout=120)  # the simulator exits after the episode's outcome
+    finally:
+        recorder.send_signal(2)  # SIGINT: rosbag2 closes the file and writes metadata.yaml
+        log = recorder.communicate(timeout=60)[0]
+        stop(planner)
+    assert recorder.returncode == 0, log[-2000:]
+    bag = tmp_path / "bag" / "bag_0.mcap"
+    cli = [sys.executable, "-m", "swarm_infiltration.cli"]
+    reported = subprocess.run([*cli, "report", str(bag), "--json"], env=node_env, capture_output=True, text=True)
+    assert reported.returncode == 0, reported.stderr
+    summary = json.loads(reported.stdout)
+    assert summary["outcome"] == "timeout" and summary["defenders_seen"] == 12 and not summary["configured"]
+    replay = [*cli, "replay", str(bag), "--rate", "10", "--domain-id", str(domain_id)]
+    replayed = subprocess.run(replay, env=node_env, capture_output=True, text=True, timeout=120)
+    assert replayed.returncode == 0 and "replayed" in replayed.stdout, replayed.stderr
+
+
+def test_ros2_launch_runs_an_episode_and_records_it(workspace, node_env, domain_id, tmp_path):
+    args = ["planner:=naive", "defenders:=12", "time_limit_s:=4.0", f"record:={tmp_path / 'bag'}"]
+    env = dict(workspace, ROS_DOMAIN_ID=str(domain_id))
+    proc = subprocess.run(
+        ["ros2", "launch", "attacker_planner", "episode.launch.py", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    cli = [sys.executable, "-m", "swarm_infiltration.cli"]
+    bag = tmp_path / "bag" / "bag_0.mcap"
+    reported = subprocess.run([*cli, "report", str(bag), "--json"], env=node_env, capture_output=True, text=True)
+    assert reported.returncode == 0, reported.stderr
+    summary = json.loads(reported.stdout)
+    assert summary["outcome"] == "timeout" and summary["defenders_seen"] == 12
