@@ -51,6 +51,18 @@ def service_id(participant_guid: bytes) -> str:
     return f"{raw[0]:02x}." + ".".join(f"{b:x}" for b in raw[1:])
 
 
+def _endpoints(ctx: Any, srv_type: str, name: str, role: str) -> tuple[tuple, tuple]:
+    """(class, topic, QoS) of the request and of the reply of service ``name``, for a ``serviceid`` (server)
+    or ``clientid`` (client) ``role``: one new id shared by both endpoints, and each one's type hash."""
+    ident = f"{role}={service_id(ctx.participant.guid.bytes)};"
+    out = []
+    for suffix, topic in (("_Request", f"rq{name}Request"), ("_Response", f"rr{name}Reply")):
+        cls = service_wire_type(f"{srv_type}{suffix}")
+        user_data = f"{ident}typehash={type_hash(f'{srv_type}{suffix}')};".encode()
+        out.append((cls, ctx.topic(topic, cls), to_dds_qos(QOS_SERVICES, user_data)))
+    return out[0], out[1]
+
+
 class Service:
     """One service of a node: ``handler(request)`` returns the response's fields as a dict; a request that
     cannot be decoded, or whose handler raises, is dropped and counted (``dropped``), never raised."""
@@ -60,21 +72,11 @@ class Service:
         self.srv_type = srv_type
         self.name = name
         self.handler = handler
-        self.request_cls = service_wire_type(f"{srv_type}_Request")
-        self.response_cls = service_wire_type(f"{srv_type}_Response")
-        ident = f"serviceid={service_id(ctx.participant.guid.bytes)};"
-        request_name, response_name = f"{srv_type}_Request", f"{srv_type}_Response"
-        self.reader = DataReader(
-            ctx.participant,
-            ctx.topic(f"rq{name}Request", self.request_cls),
-            qos=to_dds_qos(QOS_SERVICES, f"{ident}typehash={type_hash(request_name)};".encode()),
-        )
-        self.writer = DataWriter(
-            ctx.participant,
-            ctx.topic(f"rr{name}Reply", self.response_cls),
-            qos=to_dds_qos(QOS_SERVICES, f"{ident}typehash={type_hash(response_name)};".encode()),
-        )
-        self.response_fields = {f.name for f in message_type(response_name).__dataclass_fields__.values()}
+        (self.request_cls, *request), (self.response_cls, *reply) = _endpoints(ctx, srv_type, name, "serviceid")
+        self.reader = DataReader(ctx.participant, request[0], qos=request[1])
+        self.writer = DataWriter(ctx.participant, reply[0], qos=reply[1])
+        response = message_type(f"{srv_type}_Response")
+        self.response_fields = {f.name for f in response.__dataclass_fields__.values()}
         self.condition = ReadCondition(self.reader, _ANY_STATE)
         ctx.waitset.attach(self.condition)
         self._context = ctx
@@ -144,19 +146,9 @@ class Client:
     def __init__(self, node: Any, srv_type: str, name: str) -> None:
         ctx = node.context
         self.node = node
-        self.request_cls = service_wire_type(f"{srv_type}_Request")
-        self.response_cls = service_wire_type(f"{srv_type}_Response")
-        ident = f"clientid={service_id(ctx.participant.guid.bytes)};"
-        self.writer = DataWriter(
-            ctx.participant,
-            ctx.topic(f"rq{name}Request", self.request_cls),
-            qos=to_dds_qos(QOS_SERVICES, f"{ident}typehash={type_hash(f'{srv_type}_Request')};".encode()),
-        )
-        self.reader = DataReader(
-            ctx.participant,
-            ctx.topic(f"rr{name}Reply", self.response_cls),
-            qos=to_dds_qos(QOS_SERVICES, f"{ident}typehash={type_hash(f'{srv_type}_Response')};".encode()),
-        )
+        (self.request_cls, *request), (self.response_cls, *reply) = _endpoints(ctx, srv_type, name, "clientid")
+        self.writer = DataWriter(ctx.participant, request[0], qos=request[1])
+        self.reader = DataReader(ctx.participant, reply[0], qos=reply[1])
         self.client_id = int.from_bytes(ctx.participant.guid.bytes[8:16], "little") ^ next(_ids)
         self.sequence = 0
         self.waitset = WaitSet(ctx.participant)
