@@ -75,14 +75,22 @@ def workspace(ros_env, tmp_path_factory) -> dict[str, str]:
     return env
 
 
-def ros2(env: dict[str, str], domain_id: int | None, *args: str, timeout: float = 60, check: bool = True) -> str:
-    """Run a ``ros2`` command on ``domain_id``; its stdout (with ``check``: an assertion unless it succeeds)."""
+def ros2(
+    env: dict[str, str],
+    domain_id: int | None,
+    *args: str,
+    timeout: float = 60,
+    check: bool = True,
+    errors: bool = False,
+) -> str:
+    """Run a ``ros2`` command on ``domain_id``; its stdout (and stderr with ``errors``; with ``check``: an
+    assertion unless it succeeds)."""
     env = dict(env)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     proc = subprocess.run(["ros2", *args], env=env, capture_output=True, text=True, timeout=timeout)
     assert proc.returncode == 0 or not check, f"ros2 {' '.join(args)}: {proc.stdout[-2000:]}{proc.stderr[-2000:]}"
-    return proc.stdout
+    return proc.stdout + proc.stderr if errors else proc.stdout
 
 
 def wait_for_graph(env: dict[str, str], domain_id: int, nodes: tuple[str, ...], subscribers: dict[str, int]) -> None:
@@ -192,8 +200,10 @@ def test_ros2_param_lists_gets_describes_dumps_and_sets_on_every_node(workspace,
         start(["swarm-planner", "--ros-args", "-p", "planner:=dss", "-p", "search:=cem"], node_env),
     ]
 
-    def param(*args: str) -> str:
-        return ros2(workspace, domain_id, "param", args[0], "--no-daemon", *args[1:], timeout=90)
+    def param(*args: str) -> str:  # ros2 param set reports a refusal on stderr, with status 0
+        return ros2(
+            workspace, domain_id, "param", args[0], "--no-daemon", *args[1:], timeout=90, errors=args[0] == "set"
+        )
 
     try:
         wait_for_graph(workspace, domain_id, ("/simulator", "/swarm_model", "/planner"), {})
