@@ -8,7 +8,7 @@ being caught at least once, times what being caught costs). λ_t is the model's 
 (-log of the chance of not being caught then); τ (``encounter_ticks``) is how many consecutive ticks one
 encounter lasts: the forecast's error persists from one tick to the next (it is one simulated future, off by
 a drift), so the ticks of one near pass are not independent chances to be caught, and summing them as such
-made every way through a dense swarm look certain death (P(caught) 0.99 and more for every plan at 240
+made every way through a dense swarm look certain death (P(caught) 0.95 and more for every plan at 240
 defenders, waiting included, so that the ranking no longer meant anything). The per-tick intensity comes
 from the model:
 
