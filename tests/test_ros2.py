@@ -217,7 +217,17 @@ def test_ros2_param_lists_gets_describes_dumps_and_sets_on_every_node(workspace,
             assert f"Parameter name: {name}" in param("describe", node, name)
             dumped = yaml.safe_load(param("dump", node))
             assert name in dumped[node]["ros__parameters"] and "use_sim_time" in dumped[node]["ros__parameters"]
-        echo = ["ros2", "topic", "echo", "--once", "--no-daemon", "/parameter_events"]
+        # every rclpy node (the ros2 CLI's own included) announces its parameters there: take the planner's
+        echo = [
+            "ros2",
+            "topic",
+            "echo",
+            "--once",
+            "--no-daemon",
+            "--filter",
+            "m.node == '/planner'",
+            "/parameter_events",
+        ]
         events = subprocess.Popen(
             [*echo, "rcl_interfaces/msg/ParameterEvent"],
             env=dict(workspace, ROS_DOMAIN_ID=str(domain_id)),

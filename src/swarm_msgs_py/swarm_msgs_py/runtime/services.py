@@ -21,6 +21,7 @@ from typing import Any
 from cyclonedds._clayer import ddspy_take
 from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
 from cyclonedds.pub import DataWriter
+from cyclonedds.qos import Policy
 from cyclonedds.sub import DataReader
 
 from swarm_msgs_py.definitions import type_hash
@@ -36,8 +37,8 @@ _ids = itertools.count(1)
 
 def _user_data_key(qos: Any, key: str) -> str | None:
     """The value of ``key=value;`` in an endpoint's USER_DATA, or None."""
-    data = getattr(getattr(qos, "userdata", None), "data", None) if qos is not None else None
-    for item in (data or b"").decode(errors="replace").split(";"):
+    data = next((p.data for p in qos if isinstance(p, Policy.Userdata)), b"") if qos is not None else b""
+    for item in data.decode(errors="replace").split(";"):
         name, _, value = item.partition("=")
         if name == key:
             return value
