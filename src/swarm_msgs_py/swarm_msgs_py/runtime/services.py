@@ -70,7 +70,6 @@ class Service:
 
     def __init__(self, node: Any, srv_type: str, name: str, handler: Callable[[Any], dict[str, Any]]) -> None:
         ctx = node.context
-        self.srv_type = srv_type
         self.name = name
         self.handler = handler
         (self.request_cls, *request), (self.response_cls, *reply) = _endpoints(ctx, srv_type, name, "serviceid")
@@ -103,12 +102,9 @@ class Service:
 
     def take_and_dispatch(self) -> int:
         """Answer every waiting request, and send the replies whose client can now hear them."""
-        self._flush()
         taken = ddspy_take(self.reader._ref, _ANY_STATE, 64)
-        if isinstance(taken, int):
-            return 0
         answered = 0
-        for data, info in taken:
+        for data, info in () if isinstance(taken, int) else taken:  # an int: nothing taken
             if not info.valid_data:
                 continue
             try:
@@ -146,7 +142,6 @@ class Client:
 
     def __init__(self, node: Any, srv_type: str, name: str) -> None:
         ctx = node.context
-        self.node = node
         (self.request_cls, *request), (self.response_cls, *reply) = _endpoints(ctx, srv_type, name, "clientid")
         self.writer = DataWriter(ctx.participant, request[0], qos=request[1])
         self.reader = DataReader(ctx.participant, reply[0], qos=reply[1])
