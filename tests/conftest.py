@@ -61,3 +61,22 @@ def start(cmd: list[str], env: dict[str, str], **kwargs) -> subprocess.Popen:
     return subprocess.Popen(
         [str(exe), *cmd[1:]], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs
     )
+
+
+def swarm_processes(domain_id: int, mark: bytes | None = None) -> list[int]:
+    """Node processes (of this project) running on a ROS domain; with ``mark``, those whose command line
+    holds it (e.g. the planner's module name)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        ours = any(m in cmdline for m in (b"swarm_", b"swarm-infiltration", b"attacker_planner"))
+        ours = ours and (mark is None or mark in cmdline)
+        if f"ROS_DOMAIN_ID={domain_id}".encode() in environ and ours and b"pytest" not in cmdline:
+            found.append(int(entry.name))
+    return found

@@ -22,7 +22,7 @@ from swarm_msgs_py.convert import stamp_ns, unpack_ellipse_forecast
 from swarm_msgs_py.runtime import QOS_RELIABLE_LATEST, Node, message_type
 from swarm_sim.scenario import load_scenario, stamp_tick
 
-from conftest import spin_until
+from conftest import spin_until, swarm_processes
 
 pytestmark = pytest.mark.slow
 CLI = str(Path(sys.executable).parent / "swarm-infiltration")
@@ -30,23 +30,6 @@ CLI = str(Path(sys.executable).parent / "swarm-infiltration")
 
 def cli(args, env, timeout=300):
     return subprocess.run([CLI, *args], env=env, capture_output=True, text=True, timeout=timeout)
-
-
-def swarm_processes(domain_id: int) -> list[int]:
-    """Node processes (of this project) running on a ROS domain."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            environ = (entry / "environ").read_bytes().split(b"\0")
-            cmdline = (entry / "cmdline").read_bytes()
-        except OSError:
-            continue
-        ours = any(mark in cmdline for mark in (b"swarm_", b"swarm-infiltration", b"attacker_planner"))
-        if f"ROS_DOMAIN_ID={domain_id}".encode() in environ and ours and b"pytest" not in cmdline:
-            found.append(int(entry.name))
-    return found
 
 
 @pytest.fixture(scope="module")
@@ -152,7 +135,7 @@ def test_sigterm_stops_every_child():
     assert len(swarm_processes(93)) >= 4  # launcher, simulator, model and planner are up (as the check sees them)
     proc.send_signal(signal.SIGTERM)
     _out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 1 and "interrupted" in err
+    assert proc.returncode == 143 and "interrupted by SIGTERM" in err
     assert swarm_processes(93) == []
 
 

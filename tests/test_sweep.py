@@ -197,12 +197,12 @@ def test_two_episode_sweep_resumes_and_plots(tmp_path):
     assert (out / RESULTS_FILE).read_bytes() == before
     invocations = [json.loads(line) for line in (out / SWEEP_LOG).read_text().splitlines()]
     assert [len(i["episodes"]) for i in invocations] == [2, 2]
-    # a third repeat, interrupted while its nodes run: exit 130, its nodes stop, the results stay as they were
+    # a third repeat, stopped with SIGTERM while its nodes run: exit 143, its nodes stop, the results stay as they were
     sweep = subprocess.Popen([CLI, *SWEEP[:-1], "3", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert wait_until(lambda: episode_nodes(seed=2), timeout=120)
     sweep.send_signal(signal.SIGTERM)
     _, err = sweep.communicate(timeout=60)
-    assert sweep.returncode == 130 and b"interrupted after 0 of 1 episodes" in err, err
+    assert sweep.returncode == 143 and b"interrupted after 0 of 1 episodes" in err, err
     assert wait_until(lambda: not episode_nodes(seed=2), timeout=30)
     assert (out / RESULTS_FILE).read_bytes() == before
     drawn = cli(["plot", str(out)])

@@ -1,7 +1,7 @@
 """``swarm-infiltration``: run an episode, replay or report a recording.
 
     swarm-infiltration run [--planner PLANNER] [--scenario easy|medium|hard|FILE] [--defenders N]
-                           [--seed N] [--record FILE] [--rate-hz R] [--time-limit-s T] [--json]
+                           [--seed N] [--record FILE] [--rate-hz R] [--time-limit-s T] [--respawn] [--json]
     swarm-infiltration replay FILE [--rate R]
     swarm-infiltration report FILE [--json] [--png OUT]
     swarm-infiltration sweep --out DIR [--scenarios ...] [--defenders ...] [--planners ...] [--repeats N]
@@ -10,7 +10,8 @@
     swarm-infiltration scenario (--random [--seed S] | easy|medium|hard|FILE) [--out FILE]
 
 Exit status: 0 when the command ran (whatever the episode's outcome), 2 for usage errors, 1 when a node
-failed (for ``sweep``: when an episode failed), 130 when a sweep was interrupted (rerun it to resume).
+failed (for ``sweep``: when an episode failed twice), 130 on SIGINT and 143 on SIGTERM after every node has
+stopped (a sweep resumes when rerun).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from pathlib import Path
 from attacker_planner.episode_graph import DEFAULT_PLANNER, PLANNERS
 from swarm_infiltration import plots, recording, scenarios, trace
 from swarm_infiltration import sweep as sweeping
-from swarm_infiltration.launcher import Episode, EpisodeConfig, EpisodeFailedError
+from swarm_infiltration.launcher import Episode, EpisodeConfig, EpisodeFailedError, EpisodeInterruptedError
 from swarm_sim.scenario import ScenarioError, load_scenario
 
 
@@ -74,6 +75,11 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--start-bearing-deg", type=float, help="attacker start bearing in [-90, 90] (random)")
     run.add_argument("--domain-id", type=_positive(int), help="ROS_DOMAIN_ID of the episode (from the environment)")
     run.add_argument("--log-dir", type=Path, help="folder for the nodes' logs (a temporary folder)")
+    run.add_argument(
+        "--respawn",
+        action="store_true",
+        help="restart a model or planner that crashes (at most 5 times each; the summary counts the restarts)",
+    )
     for node in ("sim", "model", "planner"):
         run.add_argument(
             f"--{node}-param",
@@ -145,12 +151,18 @@ def run_command(args: argparse.Namespace) -> int:
         sim_params=args.sim_param,
         model_params=args.model_param,
         planner_params=args.planner_param,
+        respawn=args.respawn,
     )
     if args.log_dir:
         args.log_dir.mkdir(parents=True, exist_ok=True)
     try:
         summary = Episode(config, args.log_dir).run()
+    except EpisodeInterruptedError as exc:
+        print(f"swarm-infiltration run: episode stopped: {exc}", file=sys.stderr)
+        return 128 + exc.signum
     except EpisodeFailedError as exc:
+        if exc.summary is not None and args.json:
+            print(json.dumps(exc.summary))
         print(f"swarm-infiltration run: episode failed: {exc}", file=sys.stderr)
         return 1
     if args.json:
@@ -188,8 +200,14 @@ def sweep_command(args: argparse.Namespace) -> int:
         rate_hz=args.rate_hz,
         time_limit_s=args.time_limit_s,
     )
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    received: list[int] = []
+
+    def interrupt(signum: int, _frame: object) -> None:  # also when started in the background
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, interrupt)
+    signal.signal(signal.SIGTERM, interrupt)
     try:
         ran, skipped, failures = sweeping.sweep(
             specs,
@@ -204,7 +222,7 @@ def sweep_command(args: argparse.Namespace) -> int:
         return 2
     except sweeping.SweepInterruptedError as exc:
         print(f"swarm-infiltration sweep: {exc}; the same command resumes it", file=sys.stderr)
-        return 130
+        return 128 + (received[0] if received else signal.SIGINT)
     for line in failures:
         print(f"swarm-infiltration sweep: episode failed: {line}", file=sys.stderr)
     print(

@@ -4,7 +4,15 @@ process and DDS participant, on one ROS domain (ARCHITECTURE.md sections 6 and 9
 The simulator's tick 0 waits until every node has subscribed to /swarm/state, so no planner gets a head
 start. The launcher itself joins the domain to read /episode/status and the nodes' /diagnostics. Children
 die with the launcher (PR_SET_PDEATHSIG), are stopped on SIGINT/SIGTERM, and are killed when they do not
-stop; a child that fails makes the episode fail (exit status 1) and stops the others.
+stop; SIGINT and SIGTERM end :meth:`Episode.run` with :class:`EpisodeInterruptedError` (the CLI exits
+128 + the signal's number).
+
+A node that dies does not take the others down (ARCHITECTURE.md section 9). A usage error (exit status 2)
+or the simulator's death fails the episode at once. Any other death of the model, planner or recorder is
+reported with the node's name, status or signal, and log tail; with ``respawn`` the model and the planner
+are started again (as launch_ros's ``respawn=True``, at most :data:`MAX_RESPAWNS` times each; the summary
+counts the restarts), and without it the episode goes on to its outcome, then fails
+(:class:`EpisodeFailedError`, carrying the summary): that outcome was not reached by the graph as configured.
 """
 
 from __future__ import annotations
@@ -38,8 +46,36 @@ MODULES = {
 }
 
 
+RESPAWNABLE = ("model", "planner")
+MAX_RESPAWNS = 5
+"""Restarts of one node in one episode, beyond which a crash loop fails the episode."""
+
+
 class EpisodeFailedError(RuntimeError):
-    """A node failed (crashed, hung at start-up or never produced an outcome)."""
+    """A node failed (crashed, hung at start-up or never produced an outcome); ``summary`` is the episode's
+    summary when it still ended with an outcome."""
+
+    def __init__(self, message: str, summary: dict[str, Any] | None = None) -> None:
+        super().__init__(message)
+        self.summary = summary
+
+
+class EpisodeInterruptedError(EpisodeFailedError):
+    """SIGINT or SIGTERM stopped the episode (``signum``)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+        self.signum = signum
+
+
+def exit_description(code: int) -> str:
+    """How a process ended, from its ``Popen.returncode``: 'exited with status 1', 'was killed by SIGKILL'."""
+    if code < 0:
+        try:
+            return f"was killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"was killed by signal {-code}"
+    return f"exited with status {code}"
 
 
 @dataclass
@@ -56,6 +92,7 @@ class EpisodeConfig:
     sim_params: list[str] = field(default_factory=list)
     model_params: list[str] = field(default_factory=list)
     planner_params: list[str] = field(default_factory=list)
+    respawn: bool = False
 
     def node_commands(self) -> dict[str, list[str]]:
         """The command line of each node of this episode."""
@@ -112,7 +149,8 @@ class _Monitor(Node):
         super().__init__("launcher", context=context)
         self.final: Any = None
         self.diagnostics: dict[str, dict[str, str]] = {}
-        self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED)
+        # deep queues: a peer's messages in between must not push the final status out before it is taken
+        self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED.with_depth(50))
         self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, QOS_DEFAULT.with_depth(50))
 
     def on_status(self, msg: Any) -> None:
@@ -120,8 +158,10 @@ class _Monitor(Node):
             self.final = msg
 
     def on_diagnostics(self, msg: Any) -> None:
+        """Each node's newest value of every key (merged: a peer that publishes a few keys under a node's
+        name hides those, not the rest)."""
         if msg.status:
-            self.diagnostics[msg.status[0].hardware_id] = values_of(msg)
+            self.diagnostics.setdefault(msg.status[0].hardware_id, {}).update(values_of(msg))
 
 
 def default_domain_id() -> int:
@@ -137,21 +177,56 @@ class Episode:
         self.domain_id = config.domain_id if config.domain_id is not None else default_domain_id()
         self.log_dir = log_dir or Path(tempfile.mkdtemp(prefix="swarm-episode-"))
         self.children: dict[str, subprocess.Popen] = {}
-        self.interrupted = False
+        self.interrupted: int | None = None
+        self.failures: list[dict[str, Any]] = []
+        self.respawns: dict[str, int] = {}
+        self.commands: dict[str, list[str]] = {}
+        self._handled: set[subprocess.Popen] = set()
 
     def _start(self) -> None:
+        self.commands = self.config.node_commands()
+        for name in self.commands:
+            self._spawn(name, "w")
+
+    def _spawn(self, name: str, mode: str) -> None:
         env = {**os.environ, "ROS_DOMAIN_ID": str(self.domain_id), "PYTHONUNBUFFERED": "1"}
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        for name, cmd in self.config.node_commands().items():
-            log = (self.log_dir / f"{name}.log").open("w")
+        with (self.log_dir / f"{name}.log").open(mode) as log:  # a respawned node appends to its log
             self.children[name] = subprocess.Popen(
-                cmd,
+                self.commands[name],
                 env=env,
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,
                 preexec_fn=_child_setup(NICENESS[name]),
             )
+
+    def _check_children(self) -> bool:
+        """Handle the nodes that ended since the last check; True once the simulator ended cleanly."""
+        for name, proc in list(self.children.items()):
+            code = proc.poll()
+            if code is None or (code == 0 and name != "simulator") or proc in self._handled:
+                continue
+            if name == "simulator" and code == 0:
+                return True
+            self._handled.add(proc)
+            what = f"node '{name}' {exit_description(code)}"
+            if name == "simulator" or code == 2:
+                raise EpisodeFailedError(f"{what}: {self._log_tail(name)}")
+            respawn = self.config.respawn and name in RESPAWNABLE and self.respawns.get(name, 0) < MAX_RESPAWNS
+            failure = {"node": name, "exit": exit_description(code), "log_tail": self._log_tail(name)}
+            self.failures.append({**failure, "respawned": respawn})
+            if respawn:
+                self.respawns[name] = self.respawns.get(name, 0) + 1
+                self._spawn(name, "a")
+            print(
+                f"swarm-infiltration run: {what}"
+                + (f"; respawned ({self.respawns[name]} of {MAX_RESPAWNS})" if respawn else "; the episode goes on")
+                + f": {failure['log_tail']}",
+                file=sys.stderr,
+                flush=True,
+            )
+        return False
 
     def _log_tail(self, name: str, lines: int = 5) -> str:
         text = (self.log_dir / f"{name}.log").read_text(errors="replace").strip().splitlines()
@@ -184,16 +259,11 @@ class Episode:
         wall_limit = START_TIMEOUT_S + cfg.time_limit_s * 60.0 / cfg.rate_hz * 1.5 + 30.0
         try:
             self._start()
-            sim = self.children["simulator"]
             while True:
                 spin_once(monitor, timeout_sec=0.05)
-                if self.interrupted:
-                    raise EpisodeFailedError("interrupted")
-                for name, proc in self.children.items():
-                    code = proc.poll()
-                    if code is not None and code != 0:
-                        raise EpisodeFailedError(f"node '{name}' exited with status {code}: {self._log_tail(name)}")
-                if sim.poll() == 0:
+                if self.interrupted is not None:
+                    raise EpisodeInterruptedError(self.interrupted)
+                if self._check_children():
                     break
                 if time.monotonic() - started > wall_limit:
                     raise EpisodeFailedError(f"no outcome after {wall_limit:.0f} s")
@@ -209,15 +279,23 @@ class Episode:
             end = time.monotonic() + 0.5
             while time.monotonic() < end:  # the planner's and model's last diagnostics
                 spin_once(monitor, timeout_sec=0.05)
-            return self.summary(monitor)
+            summary = self.summary(monitor)
+            lost = [f for f in self.failures if not f["respawned"]]
+            if lost:
+                raise EpisodeFailedError(
+                    f"node '{lost[0]['node']}' {lost[0]['exit']} and was not respawned; the episode ended: "
+                    f"{summary['outcome']} at tick {summary['ticks']}",
+                    summary,
+                )
+            return summary
         finally:
             self.stop_children()
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
             ctx.shutdown()
 
-    def _interrupt(self, *_: object) -> None:
-        self.interrupted = True
+    def _interrupt(self, signum: int, _frame: object) -> None:
+        self.interrupted = signum
 
     def summary(self, monitor: _Monitor) -> dict[str, Any]:
         cfg, final = self.config, monitor.final
@@ -226,7 +304,10 @@ class Episode:
         model = monitor.diagnostics.get("swarm_model", {})
 
         def number(values: dict[str, str], key: str) -> float | None:
-            return float(values[key]) if key in values else None
+            try:
+                return float(values[key])
+            except (KeyError, ValueError):  # absent, or not a number (a peer can publish any diagnostics)
+                return None
 
         observe = OBSERVE_TICKS if cfg.planner in MONTE_CARLO else 0
         return {
@@ -247,7 +328,10 @@ class Episode:
             "tick_overruns": number(sim, "overruns"),
             "model": {k: v for k, v in model.items()},
             "planner_status": {k: v for k, v in planner.items()},
+            "simulator_status": {k: v for k, v in sim.items()},
             "record": cfg.record,
             "domain_id": self.domain_id,
+            "node_failures": self.failures,
+            "respawns": self.respawns,
             "version": __version__,
         }

@@ -119,6 +119,8 @@ class OfflineEpisode:
         world = reset(self.scenario, self.defenders, np.random.default_rng(self.seed))
         if self.decider.learns:
             self.decider.warm_up()
+        if self.model_kind not in (None, "has"):
+            self.dss.learner.warm_up()  # as the model node does before its first state: no compile in the episode
         command, commands, outputs = np.zeros(2), deque(), deque()
         model: dict[str, Any] | None = None
         model_free, planner_free = 0.0, 0

@@ -85,6 +85,14 @@ def rosbag2_metadata(file_name: str, start_ns: int) -> dict[str, str]:
     return {"serialized_metadata": yaml.safe_dump(bag, sort_keys=False), "ROS_DISTRO": ROS_DISTRO}
 
 
+def _has_outcome(data: bytes) -> bool:
+    """Whether an EpisodeStatus (CDR) holds the outcome; bytes it cannot hold count as no outcome."""
+    try:
+        return bool(EpisodeStatus.deserialize(data, has_header=True).outcome)
+    except Exception:  # recorded as received all the same: the recording keeps what was on the topic
+        return False
+
+
 class Recorder(Node):
     def __init__(self) -> None:
         super().__init__("recorder")
@@ -146,10 +154,8 @@ class Recorder(Node):
                 channel, log_time=now, data=data, publish_time=source_ns or now, sequence=self.counts[topic]
             )
             self.counts[topic] += 1
-            if topic == "/episode/status" and self.outcome_at is None:
-                status = EpisodeStatus.deserialize(data, has_header=True)
-                if status.outcome:
-                    self.outcome_at = time.monotonic()
+            if topic == "/episode/status" and self.outcome_at is None and _has_outcome(data):
+                self.outcome_at = time.monotonic()
 
         return write
 

@@ -1,7 +1,9 @@
 """Reading recordings back: ``replay`` republishes one with its original timing, ``report`` measures it.
 
 A recording that is missing, not MCAP, or truncated (a recorder killed before it wrote its summary) gets a
-one-line error or warning, never a traceback: a truncated file is read up to its last complete chunk.
+one-line error or warning, never a traceback: a truncated file is read up to its last complete chunk. A
+message that cannot be decoded, or that a node would not admit (:mod:`swarm_sim.admission`), is skipped and
+counted per topic (``skipped``).
 """
 
 from __future__ import annotations
@@ -10,10 +12,13 @@ import argparse
 import json
 import os
 import signal
+import struct
 import sys
 import time
-from collections import defaultdict
+from collections import Counter, defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -23,21 +28,33 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
+from attacker_planner.decision import estimate_of
 from swarm_infiltration.recorder import METADATA_NAME
 from swarm_infiltration.render import render
 from swarm_models.dss import normalised_squared_error
 from swarm_models.has.ellipse import Ellipse, coverage
-from swarm_msgs_py.convert import EpisodeStatus, stamp_ns, unpack_ellipse_forecast, unpack_world_state
+from swarm_msgs_py.convert import (
+    EpisodeStatus,
+    MalformedMessageError,
+    WorldArrays,
+    stamp_ns,
+    unpack_ellipse_forecast,
+)
 from swarm_msgs_py.diagnostics import values_of
 from swarm_msgs_py.runtime import Context, Node, message_type
 from swarm_msgs_py.runtime.discovery import discovery_from_env
 from swarm_msgs_py.topics import BY_NAME
+from swarm_sim.admission import Episode
 from swarm_sim.params import BoidsParams
 from swarm_sim.scenario import TICKS_PER_SECOND, scenario_from_dict, stamp_tick
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 LEAD_TICKS = (60, 300, 780)
 """HAS coverage lead times: 1 s, 5 s and 13 s (paper figure 8b)."""
+
+
+_CUT_OFF = (McapError, EOFError, ValueError, AssertionError, OSError, struct.error)
+"""What the mcap reader raises on a file that ends early (OSError: too short to seek back from its end)."""
 
 
 class RecordingError(ValueError):
@@ -53,10 +70,41 @@ class Recording:
     types: dict[str, str] = field(default_factory=dict)
     metadata: dict[str, str] = field(default_factory=dict)
     truncated: bool = False
+    skipped: Counter[str] = field(default_factory=Counter)
 
     def decoded(self, topic: str) -> list[tuple[int, Any]]:
-        cls = message_type(self.types[topic]) if topic in self.types else None
-        return [(log, cls.deserialize(data, has_header=True)) for log, _pub, data in self.messages.get(topic, [])]
+        """The topic's messages as (log time, message); undecodable ones are skipped and counted."""
+        if topic not in self.types:
+            return []
+        cls, out = message_type(self.types[topic]), []
+        for log, _pub, data in self.messages[topic]:
+            try:
+                out.append((log, cls.deserialize(data, has_header=True)))
+            except Exception:  # any CDR the type cannot hold: the decoder's error types are not specified
+                self.skipped[topic] += 1
+        return out
+
+    def read(self, topic: str, unpack: Callable[[Any], Any]) -> list[tuple[int, Any]]:
+        """The topic's messages through ``unpack``; those it rejects as malformed are skipped and counted."""
+        out = []
+        for log, msg in self.decoded(topic):
+            try:
+                out.append((log, unpack(msg)))
+            except MalformedMessageError:
+                self.skipped[topic] += 1
+        return out
+
+    @cached_property
+    def world_states(self) -> list[tuple[int, WorldArrays]]:
+        """The states of /swarm/state that a node of the episode would admit, as (log time, arrays)."""
+        episode, worlds = Episode(), []
+        sent = {log: pub for log, pub, _ in self.messages.get("/swarm/state", [])}
+        for log, msg in self.decoded("/swarm/state"):
+            world = episode.admit_state(msg, sent[log] / 1e9)
+            if world is not None:
+                worlds.append((log, world))
+        self.skipped["/swarm/state"] += sum(episode.dropped.values())
+        return worlds
 
     def config(self) -> dict[str, Any]:
         return json.loads(self.metadata.get("config", "{}"))
@@ -78,7 +126,7 @@ def _complete_records(stream: Any, rec: Recording) -> list[tuple[Any, Any, Any]]
                 out.append((schemas[channel.schema_id], channel, record))
             elif isinstance(record, Metadata) and record.name == METADATA_NAME:
                 rec.metadata = dict(record.metadata)
-    except (McapError, EOFError, ValueError):
+    except _CUT_OFF:
         pass  # the cut-off tail
     return sorted(out, key=lambda item: item[2].log_time)
 
@@ -97,7 +145,7 @@ def read_recording(path: str) -> Recording:
             reader.get_summary()
             records = list(reader.iter_messages(log_time_order=True))
             rec.metadata = next((m.metadata for m in reader.iter_metadata() if m.name == METADATA_NAME), {})
-        except (McapError, EOFError, ValueError, AssertionError):
+        except _CUT_OFF:
             stream.seek(0)
             rec.truncated = True
             records = _complete_records(stream, rec)
@@ -228,8 +276,7 @@ def report(rec: Recording) -> dict[str, Any]:
     cfg = rec.config()
     statuses = [m for _, m in rec.decoded("/episode/status")]
     final = next((s for s in reversed(statuses) if s.outcome), None)
-    states_log = rec.decoded("/swarm/state")
-    worlds = [(log, unpack_world_state(m)) for log, m in states_log]
+    worlds = rec.world_states
     states = {w.tick: w.defender_pos for _, w in worlds}
     intervals = np.diff([log for log, _ in worlds]) / 1e6 if len(worlds) > 1 else np.array([])
     period_ms = 1000.0 / float(cfg.get("rate_hz", 60.0))
@@ -266,10 +313,10 @@ def report(rec: Recording) -> dict[str, Any]:
         "command_latency_ticks": _percentiles(latencies),
         "messages": {topic: len(items) for topic, items in rec.messages.items()},
     }
-    forecasts = [unpack_ellipse_forecast(m) for _, m in rec.decoded("/swarm_model/ellipses")]
+    forecasts = [f for _, f in rec.read("/swarm_model/ellipses", unpack_ellipse_forecast)]
     if forecasts:
         out["has_coverage"] = has_coverage(states, forecasts)
-    estimates = [m for _, m in rec.decoded("/swarm_model/estimate")]
+    estimates = [m for _, m in rec.read("/swarm_model/estimate", _consistent_estimate)]
     if estimates:
         truth = (
             scenario_from_dict(cfg["scenario_definition"], "recording metadata").boids
@@ -277,7 +324,13 @@ def report(rec: Recording) -> dict[str, Any]:
             else BoidsParams()
         )
         out["dss_errors"] = dss_errors(estimates, truth)
+    out["skipped"] = dict(rec.skipped)
     return out
+
+
+def _consistent_estimate(msg: Any) -> Any:
+    estimate_of(msg)
+    return msg
 
 
 def report_command(args: argparse.Namespace) -> int:
@@ -354,4 +407,9 @@ def format_report(r: dict[str, Any]) -> str:
                     f"DSS {name}: {v['final']:.2f} (true {v['true']:g}), normalised squared error "
                     f"{v['nse_first']:.4f} -> {v['nse_final']:.4f}"
                 )
+    if r["skipped"]:
+        lines.append(
+            "skipped (undecodable or not of this episode): "
+            + ", ".join(f"{n} on {topic}" for topic, n in sorted(r["skipped"].items()))
+        )
     return "\n".join(lines)

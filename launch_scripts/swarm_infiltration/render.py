@@ -13,13 +13,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Ellipse as EllipsePatch
 
-from swarm_msgs_py.convert import unpack_ellipse_forecast, unpack_world_state
+from attacker_planner.decision import estimate_of
+from swarm_msgs_py.convert import unpack_ellipse_forecast
 from swarm_sim.scenario import scenario_from_dict
 
 
 def render(rec: Any, result: dict[str, Any], out: Path) -> None:
     cfg = rec.config()
-    worlds = [unpack_world_state(m) for _, m in rec.decoded("/swarm/state")]
+    worlds = [w for _, w in rec.world_states]
     fig, ax = plt.subplots(figsize=(9, 7), dpi=110)
     if worlds:
         trail = np.array([w.defender_pos for w in worlds[-600:]])
@@ -35,19 +36,19 @@ def render(rec: Any, result: dict[str, Any], out: Path) -> None:
     if "scenario_definition" in cfg:
         wps = np.array(scenario_from_dict(cfg["scenario_definition"], "metadata").waypoints)
         ax.scatter(wps[:, 0], wps[:, 1], marker="s", s=50, color="darkred", label="true waypoints", zorder=4)
-    estimates = rec.decoded("/swarm_model/estimate")
+    estimates = rec.read("/swarm_model/estimate", estimate_of)
     if estimates:
-        est = estimates[-1][1]
+        wps = estimates[-1][1]["waypoints"]
         ax.scatter(
-            est.waypoint_x,
-            est.waypoint_y,
+            wps[:, 0],
+            wps[:, 1],
             facecolors="none",
             edgecolors="tab:blue",
             s=30,
             label="estimated waypoints",
             zorder=4,
         )
-    forecasts = [unpack_ellipse_forecast(m) for _, m in rec.decoded("/swarm_model/ellipses")]
+    forecasts = [f for _, f in rec.read("/swarm_model/ellipses", unpack_ellipse_forecast) if len(f.forecast)]
     for series in forecasts[:: max(1, len(forecasts) // 4)][:4]:
         for lead, alpha in ((0, 0.9), (299, 0.4)):
             xc, yc, a, b, theta = series.observed if lead == 0 else series.forecast[min(lead, len(series.forecast) - 1)]

@@ -7,8 +7,10 @@ a ROS domain of its own: the domain is claimed with an exclusive file lock on th
 episode, so concurrent episodes, and concurrent sweeps, never hear each other. Monte Carlo episodes are
 recorded and measured with ``report`` (DSS learning curves, HAS ellipse coverage) by the task itself, so a
 cluster task returns a finished row. Rows are appended to ``OUT/results.csv`` as episodes finish; a rerun
-with the same ``--out`` skips the episodes already there. Episodes run in a local process pool, or with
-``--ray-address`` as Ray tasks on a cluster (one task per episode, reserving ``--cpus-per-episode`` CPUs).
+with the same ``--out`` skips the episodes already there. An episode that fails (a node crashed, no
+outcome) is run once more; each failed attempt is logged in ``OUT/sweeps.jsonl``. Episodes run in a local
+process pool, or with ``--ray-address`` as Ray tasks on a cluster (one task per episode, reserving
+``--cpus-per-episode`` CPUs).
 """
 
 from __future__ import annotations
@@ -217,12 +219,23 @@ def _launch(cmd: list[str], env: dict[str, str], stdout: Any, stderr: Any, wall_
 
 
 def run_episode(spec: EpisodeSpec, record_dir: str | None = None) -> dict[str, Any]:
-    """Run one episode through the launcher on a claimed domain and return its row, or ``{"key", "error"}``.
+    """Run one episode through the launcher on a claimed domain and return its row, or ``{"key", "error"}``;
+    an episode that fails is tried once more, and the row lists the failed attempts (``failed_attempts``).
 
     This is the unit of work of both the local pool and a Ray cluster; it needs only this package installed
     on the machine that runs it. Monte Carlo episodes are always recorded (their model metrics come from the
     recording); the recording is kept in ``record_dir`` when one is given.
     """
+    failed: list[dict[str, Any]] = []
+    for attempt in (1, 2):
+        row = _attempt(spec, record_dir)
+        if "error" not in row:
+            break
+        failed.append({"attempt": attempt, **row})
+    return {**row, "failed_attempts": failed}
+
+
+def _attempt(spec: EpisodeSpec, record_dir: str | None) -> dict[str, Any]:
     started = time.monotonic()
     wall_limit = START_TIMEOUT_S + spec.time_limit_s * TICKS_PER_SECOND / spec.rate_hz * 1.5 + 120.0
     with claimed_domain_id() as domain, tempfile.TemporaryDirectory(prefix="swarm-sweep-") as tmp:
@@ -355,6 +368,11 @@ def sweep(
         try:
             for row in rows:
                 ran += 1
+                attempts = row.pop("failed_attempts", [])
+                if attempts:
+                    with (out / SWEEP_LOG).open("a") as log:
+                        for failed in attempts:
+                            log.write(json.dumps({"failed_attempt": failed}) + "\n")
                 if "error" in row:
                     failures.append(f"{row['key']}: {row['error']}")
                 else:

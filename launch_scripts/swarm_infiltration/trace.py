@@ -24,7 +24,7 @@ import numpy as np
 from attacker_planner.decision import estimate_of
 from attacker_planner.sequence_models import interaction_forecast
 from swarm_infiltration.recording import read_recording
-from swarm_msgs_py.convert import unpack_ellipse_forecast, unpack_world_state
+from swarm_msgs_py.convert import unpack_ellipse_forecast
 from swarm_sim.kernels import limit
 from swarm_sim.world import simulate_swarm
 
@@ -86,7 +86,7 @@ def _has(worlds, forecasts, capture_tick, lead, j) -> dict[str, Any] | None:
 def trace(path: str, leads: tuple[int, ...] = (15, 30, 60)) -> dict[str, Any]:
     """The trace of a recorded episode (module docstring); ``{"outcome": ...}`` alone unless captured."""
     rec = read_recording(path)
-    worlds = {w.tick: w for w in (unpack_world_state(m) for _, m in rec.decoded("/swarm/state"))}
+    worlds = {w.tick: w for _, w in rec.world_states}
     statuses = [m for _, m in rec.decoded("/episode/status") if m.outcome]
     out: dict[str, Any] = {
         "file": path,
@@ -95,8 +95,8 @@ def trace(path: str, leads: tuple[int, ...] = (15, 30, 60)) -> dict[str, Any]:
     }
     if out["outcome"] != "captured" or not worlds:
         return out
-    estimates = [estimate_of(m) for _, m in rec.decoded("/swarm_model/estimate")]
-    forecasts = [unpack_ellipse_forecast(m) for _, m in rec.decoded("/swarm_model/ellipses")]
+    estimates = [e for _, e in rec.read("/swarm_model/estimate", estimate_of)]
+    forecasts = [f for _, f in rec.read("/swarm_model/ellipses", unpack_ellipse_forecast)]
     return {**out, **trace_capture(worlds, estimates, forecasts, leads)}
 
 

@@ -16,7 +16,8 @@ two searches:
   attacker on that candidate's path. Its diagnostics report the plan's predicted clearance, time to target
   and capture probability, and the candidates evaluated.
 
-Every command is stamped with the stamp of the state it was computed from. ``rollouts``, ``budget_ms``,
+Every command is stamped with the stamp of the state it was computed from. States and model outputs that do
+not fit the episode (:mod:`swarm_sim.admission`) are dropped and counted by cause. ``rollouts``, ``budget_ms``,
 ``failure_cost`` and ``encounter_ticks`` can change while it runs (``ros2 param set``); the others are read
 at start.
 """
@@ -37,11 +38,9 @@ from swarm_msgs_py.convert import (
     AccelStamped,
     EllipseForecast,
     EpisodeStatus,
-    MalformedMessageError,
     SwarmEstimate,
     WorldState,
     header,
-    unpack_world_state,
 )
 from swarm_msgs_py.diagnostics import OK, WARN, DiagnosticArray, RollingStats, diagnostic_array
 from swarm_msgs_py.runtime import (
@@ -53,6 +52,7 @@ from swarm_msgs_py.runtime import (
     ParameterSpec,
     run_node,
 )
+from swarm_sim.admission import Episode
 
 PARAMETERS = (
     ParameterSpec("planner", "naive", ParameterDescriptor("decision method", choices=(*NAIVE, "has", "dss"))),
@@ -134,6 +134,17 @@ PARAMETERS = (
 )
 
 
+PHASES = frozenset(
+    (
+        EpisodeStatus.PHASE_OBSERVING,
+        EpisodeStatus.PHASE_RUNNING,
+        EpisodeStatus.PHASE_REACHED,
+        EpisodeStatus.PHASE_CAPTURED,
+        EpisodeStatus.PHASE_TIMEOUT,
+    )
+)
+
+
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner")
@@ -145,17 +156,23 @@ class PlannerNode(Node):
         self.kind = p["planner"]
         self.cmd = self.create_publisher(AccelStamped, "/attacker/cmd_accel", QOS_RELIABLE_LATEST)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
-        self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST)
-        self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED)
+        self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST, sent_at=True)
+        self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED.with_depth(16))
         if self.kind == "has":
-            self.create_subscription(EllipseForecast, "/swarm_model/ellipses", self.on_model, QOS_RELIABLE_LATEST)
+            self.create_subscription(
+                EllipseForecast, "/swarm_model/ellipses", self.on_model, QOS_RELIABLE_LATEST, sent_at=True
+            )
         elif self.kind == "dss":
-            self.create_subscription(SwarmEstimate, "/swarm_model/estimate", self.on_model, QOS_RELIABLE_LATEST)
+            self.create_subscription(
+                SwarmEstimate, "/swarm_model/estimate", self.on_model, QOS_RELIABLE_LATEST, sent_at=True
+            )
         self.state: Any = None
         self.model: Any = None
         self.phase = EpisodeStatus.PHASE_OBSERVING
         self.planned_tick = -1
-        self.counts = {"decisions": 0, "holds": 0, "states_dropped": 0, "model_dropped": 0}
+        self.episode = Episode()
+        self.read_model = forecast_of if self.kind == "has" else estimate_of
+        self.counts = {"decisions": 0, "holds": 0, "status_dropped": 0}
         self.candidates = RollingStats(300)
         self.cycle = RollingStats(300)
         self.first_decision: float | None = None  # monotonic times of the first and the latest decision
@@ -164,22 +181,23 @@ class PlannerNode(Node):
         self.create_timer(0.001, self.decide)
         self.create_timer(1.0, self.publish_diagnostics)
 
-    def on_state(self, msg: Any) -> None:
-        try:
-            self.state = unpack_world_state(msg)
-        except MalformedMessageError:
-            self.counts["states_dropped"] += 1
+    def on_state(self, msg: Any, sent_ns: int) -> None:
+        world = self.episode.admit_state(msg, sent_ns / 1e9)
+        if world is None:
             return
-        self.decider.observe(self.state)
+        self.state = world
+        self.decider.observe(world)
 
     def on_status(self, msg: Any) -> None:
+        if msg.phase not in PHASES:
+            self.counts["status_dropped"] += 1
+            return
         self.phase = msg.phase
 
-    def on_model(self, msg: Any) -> None:
-        try:
-            self.model = forecast_of(msg) if self.kind == "has" else estimate_of(msg)
-        except MalformedMessageError:
-            self.counts["model_dropped"] += 1
+    def on_model(self, msg: Any, sent_ns: int) -> None:
+        model = self.episode.admit_output(self.read_model, msg, sent_ns / 1e9)
+        if model is not None:
+            self.model = model
 
     def decide(self) -> None:
         """One decision from the newest state (each state is planned from at most once)."""
@@ -206,7 +224,7 @@ class PlannerNode(Node):
 
     def publish_diagnostics(self) -> None:
         span = self.last_decision - self.first_decision if self.first_decision is not None else 0.0
-        counts = {**self.counts, **self.decider.counts}
+        counts = {**self.counts, **self.decider.counts, **self.episode.counts()}
         values = {
             "planner": self.kind,
             **counts,

@@ -4,6 +4,8 @@
 ellipse series (paper 3.1), each bounded by ``budget_ms``; ``model:=dss1`` / ``dss3`` publishes
 /swarm_model/estimate (SwarmEstimate) after every learning iteration (paper 3.2). Each cycle starts from the
 newest state; all states are kept in a deep reader queue, so the learners never miss one while a cycle runs.
+States that do not fit the episode (older ticks, another swarm size, ...: :mod:`swarm_sim.admission`) are
+dropped and counted by cause.
 Cycle times, fit failures, cut-offs and order switches (HAS), the estimates, the drive target's error and the
 waypoint inference's counts (DSS) go to /diagnostics. ``waypoints:=centroid`` makes DSS use only the paper's
 W~ (see :mod:`swarm_models.dss`).
@@ -23,12 +25,10 @@ from swarm_models.has.forecast import EllipseForecaster
 from swarm_msgs_py.convert import (
     EllipseForecast,
     EllipseSeries,
-    MalformedMessageError,
     SwarmEstimate,
     WorldState,
     header,
     pack_ellipse_forecast,
-    unpack_world_state,
 )
 from swarm_msgs_py.diagnostics import OK, WARN, DiagnosticArray, RollingStats, diagnostic_array
 from swarm_msgs_py.runtime import (
@@ -40,6 +40,7 @@ from swarm_msgs_py.runtime import (
     QoSProfile,
     run_node,
 )
+from swarm_sim.admission import Episode
 from swarm_sim.scenario import tick_stamp_ns
 
 STATE_QUEUE = QoSProfile(depth=256)
@@ -60,10 +61,10 @@ PARAMETERS = (
     ParameterSpec("t_sigma", 0.40, ParameterDescriptor("HAS switch threshold on the std", from_value=0.0)),
     ParameterSpec(
         "budget_ms",
-        0.0,
+        100.0,
         ParameterDescriptor(
             "HAS: bound of one update (fits stop at it; a late update jumps to the newest sample); "
-            "0 (default): every sample one update, in order, whatever it takes (replays give the same forecasts)",
+            "0: every sample one update, in order, whatever it takes (replays then give the same forecasts)",
             from_value=0.0,
         ),
     ),
@@ -117,9 +118,9 @@ class ModelNode(Node):
             )
             self.out = self.create_publisher(SwarmEstimate, "/swarm_model/estimate", QOS_RELIABLE_LATEST)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
-        self.create_subscription(WorldState, "/swarm/state", self.on_state, STATE_QUEUE)
+        self.create_subscription(WorldState, "/swarm/state", self.on_state, STATE_QUEUE, sent_at=True)
         self.latest: Any = None
-        self.dropped = 0
+        self.episode = Episode()
         self.cycle = RollingStats(300)
         self.cycles = 0
         if self.kind != "has":
@@ -127,11 +128,9 @@ class ModelNode(Node):
         self.create_timer(0.002, self.run_cycle)
         self.create_timer(1.0, self.publish_diagnostics)
 
-    def on_state(self, msg: Any) -> None:
-        try:
-            world = unpack_world_state(msg)
-        except MalformedMessageError:
-            self.dropped += 1
+    def on_state(self, msg: Any, sent_ns: int) -> None:
+        world = self.episode.admit_state(msg, sent_ns / 1e9)
+        if world is None:
             return
         self.latest = world
         if self.kind == "has":
@@ -165,7 +164,7 @@ class ModelNode(Node):
         values: dict[str, Any] = {
             "model": self.kind,
             "cycles": self.cycles,
-            "states_dropped": self.dropped,
+            **self.episode.counts(),
             **self.cycle.summary("cycle_ms"),
         }
         if self.kind == "has":
@@ -187,7 +186,7 @@ class ModelNode(Node):
                 waypoint_route_restarts=self.dss.tracker.restarts_,
                 **{f"estimate.{k}": v for k, v in self.dss.learner.estimate_.items()},
             )
-        level = WARN if self.dropped or values.get("fit_failures", 0) else OK
+        level = WARN if self.episode.dropped or values.get("fit_failures", 0) else OK
         stamp = tick_stamp_ns(self.latest.tick) if self.latest is not None else 0
         self.diag_pub.publish(diagnostic_array(stamp, f"swarm_model: {self.kind}", values, level))
 

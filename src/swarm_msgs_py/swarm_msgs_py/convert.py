@@ -20,6 +20,8 @@ EpisodeStatus = message_type("swarm_msgs/msg/EpisodeStatus")
 AccelStamped = message_type("geometry_msgs/msg/AccelStamped")
 
 FRAME_ID = "world"
+STAMP_LIMIT_NS = 2**31 * 1_000_000_000
+"""Stamps from 0 up to (not including) this fit ``builtin_interfaces/Time`` (``int32 sec``)."""
 
 
 class WorldArrays(NamedTuple):
@@ -37,11 +39,28 @@ class WorldArrays(NamedTuple):
 
 
 class MalformedMessageError(ValueError):
-    """A message whose arrays disagree in length or hold NaN/inf: to be dropped and counted."""
+    """A message to be dropped and counted under ``cause``: arrays that disagree in length (``lengths``), NaN
+    or inf (``non_finite``), more elements than accepted (``too_large``), a stamp or tick that cannot be
+    represented (``stamp``), or content the receiver cannot use (``invalid``)."""
+
+    def __init__(self, message: str, cause: str = "invalid") -> None:
+        super().__init__(message)
+        self.cause = cause
+
+
+def check_stamp(stamp_ns: int) -> int:
+    """``stamp_ns`` if ``builtin_interfaces/Time`` can hold it, else :class:`MalformedMessageError`."""
+    if not 0 <= stamp_ns < STAMP_LIMIT_NS:
+        raise MalformedMessageError(
+            f"stamp {stamp_ns} ns cannot be represented: expected 0 <= stamp < 2^31 s (int32 sec)", "stamp"
+        )
+    return stamp_ns
 
 
 def header(stamp_ns: int) -> Any:
-    return Header(stamp=Time(stamp_ns).to_msg(), frame_id=FRAME_ID)
+    """A header in the world frame; a stamp outside ``builtin_interfaces/Time`` raises (never fails later, in
+    the serializer)."""
+    return Header(stamp=Time(check_stamp(int(stamp_ns))).to_msg(), frame_id=FRAME_ID)
 
 
 def stamp_ns(msg_header: Any) -> int:
@@ -72,18 +91,27 @@ def pack_world_state(world: WorldArrays) -> Any:
 
 def _finite(name: str, values: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(values)):
-        raise MalformedMessageError(f"{name} holds NaN or inf")
+        raise MalformedMessageError(f"{name} holds NaN or inf", "non_finite")
     return values
 
 
-def unpack_world_state(msg: Any) -> WorldArrays:
-    """Arrays of a WorldState message; raise :class:`MalformedMessageError` if it is inconsistent."""
+def _at_most(name: str, length: int, limit: int) -> None:
+    if length > limit:
+        raise MalformedMessageError(f"{name} has {length} elements; at most {limit} are accepted", "too_large")
+
+
+def unpack_world_state(msg: Any, max_defenders: int | None = None) -> WorldArrays:
+    """Arrays of a WorldState message; raise :class:`MalformedMessageError` if it is inconsistent, holds
+    more than ``max_defenders`` defenders, or its stamp cannot be represented."""
     n = len(msg.defender_x)
     if not (len(msg.defender_y) == len(msg.defender_vx) == len(msg.defender_vy) == n):
         raise MalformedMessageError(
             f"defender arrays have lengths {n}, {len(msg.defender_y)}, {len(msg.defender_vx)}, "
-            f"{len(msg.defender_vy)}; expected equal lengths"
+            f"{len(msg.defender_vy)}; expected equal lengths",
+            "lengths",
         )
+    if max_defenders is not None:
+        _at_most("the defender arrays", n, max_defenders)
     pos = np.empty((n, 2))
     vel = np.empty((n, 2))
     pos[:, 0], pos[:, 1] = msg.defender_x, msg.defender_y
@@ -105,7 +133,7 @@ def unpack_world_state(msg: Any) -> WorldArrays:
     _finite("attacker and target fields", scalars)
     return WorldArrays(
         tick=int(msg.tick),
-        stamp_ns=stamp_ns(msg.header),
+        stamp_ns=check_stamp(stamp_ns(msg.header)),
         defender_pos=pos,
         defender_vel=vel,
         attacker_pos=scalars[0:2].copy(),
@@ -145,11 +173,16 @@ def pack_ellipse_forecast(series: EllipseSeries) -> Any:
     )
 
 
-def unpack_ellipse_forecast(msg: Any) -> EllipseSeries:
-    """Arrays of an EllipseForecast; raise :class:`MalformedMessageError` if inconsistent or non-finite."""
+def unpack_ellipse_forecast(msg: Any, max_rows: int | None = None) -> EllipseSeries:
+    """Arrays of an EllipseForecast; raise :class:`MalformedMessageError` if inconsistent, non-finite or
+    longer than ``max_rows``."""
     columns = (msg.xc, msg.yc, msg.a, msg.b, msg.theta)
     if len({len(c) for c in columns}) != 1:
-        raise MalformedMessageError(f"forecast arrays have lengths {[len(c) for c in columns]}; expected equal")
+        raise MalformedMessageError(
+            f"forecast arrays have lengths {[len(c) for c in columns]}; expected equal", "lengths"
+        )
+    if max_rows is not None:
+        _at_most("the forecast", len(msg.xc), max_rows)
     forecast = _finite("forecast", np.array(columns, dtype=np.float64).reshape(5, -1).T.copy())
     observed = _finite(
         "observed ellipse",
@@ -157,4 +190,4 @@ def unpack_ellipse_forecast(msg: Any) -> EllipseSeries:
     )
     if np.any(forecast[:, 2:4] < 0) or np.any(observed[2:4] < 0):
         raise MalformedMessageError("ellipse semi-axes must not be negative")
-    return EllipseSeries(int(msg.source_tick), stamp_ns(msg.header), observed, forecast)
+    return EllipseSeries(int(msg.source_tick), check_stamp(stamp_ns(msg.header)), observed, forecast)

@@ -33,6 +33,7 @@ from swarm_msgs_py.runtime import (
     run_node,
 )
 from swarm_sim import views
+from swarm_sim.admission import MAX_DEFENDERS
 from swarm_sim.params import PARAMETER_NAMES
 from swarm_sim.scenario import TICKS_PER_SECOND, ScenarioError, load_scenario, stamp_tick, tick_stamp_ns
 from swarm_sim.world import Outcome, World, reset, step
@@ -48,7 +49,7 @@ PHASES = {
 
 PARAMETERS = (
     ParameterSpec("scenario", "medium", ParameterDescriptor("easy, medium, hard or a YAML scenario file")),
-    ParameterSpec("defenders", 60, ParameterDescriptor("number of defenders", from_value=0, to_value=100000)),
+    ParameterSpec("defenders", 60, ParameterDescriptor("number of defenders", from_value=0, to_value=MAX_DEFENDERS)),
     ParameterSpec("seed", 0, ParameterDescriptor("seed of the episode's random draws", from_value=0)),
     ParameterSpec(
         "rate_hz", 60.0, ParameterDescriptor("ticks per wall-clock second", from_value=1.0, to_value=10000.0)
@@ -156,14 +157,18 @@ class Simulator(Node):
 
     # commands -------------------------------------------------------------------------------------------------
     def on_command(self, msg: Any) -> None:
+        """A command counts if it is finite and computed from a published state no older than the command in
+        effect (a command stamped in the future, or from an older state, comes from no planner of this
+        episode)."""
         accel = np.array([msg.accel.linear.x, msg.accel.linear.y])
-        if not np.all(np.isfinite(accel)):
+        tick = stamp_tick(stamp_ns(msg.header))
+        if not np.all(np.isfinite(accel)) or not self.command_tick <= tick <= self.world.tick:
             self.counts["commands_dropped"] += 1
             return
         self.counts["commands_received"] += 1
         self.command = accel
         self.command_received_ns = time.monotonic_ns()
-        self.command_tick = stamp_tick(stamp_ns(msg.header))
+        self.command_tick = tick
 
     def current_command(self, now_ns: int) -> np.ndarray:
         if self.world.tick < self.p["observe_ticks"]:

@@ -174,12 +174,14 @@ class Subscription:
         callback: Callable[..., None],
         qos: QoSProfile,
         raw: bool = False,
+        sent_at: bool = False,
     ) -> None:
         self.msg_type = cls
         self.topic_name = topic
         self.callback = callback
         self.qos = qos
         self.raw = raw
+        self.sent_at = sent_at
         self.received = 0
         self.dropped = 0
         ctx = node.context
@@ -214,7 +216,10 @@ class Subscription:
             except Exception:
                 self.dropped += 1
                 continue
-            self.callback(msg)
+            if self.sent_at:
+                self.callback(msg, info.source_timestamp)
+            else:
+                self.callback(msg)
             delivered += 1
         return delivered
 
@@ -447,9 +452,11 @@ class Node:
         qos: QoSProfile | int,
         *,
         raw: bool = False,
+        sent_at: bool = False,
     ) -> Subscription:
-        """Subscribe; with ``raw`` the callback gets ``(cdr_bytes, source_timestamp_ns)`` instead of a message."""
-        sub = Subscription(self, msg_type, self.resolve_topic_name(topic), callback, as_profile(qos), raw)
+        """Subscribe; with ``raw`` the callback gets ``(cdr_bytes, source_timestamp_ns)`` instead of a message,
+        with ``sent_at`` ``(message, source_timestamp_ns)`` (when the writer wrote it, on the writer's clock)."""
+        sub = Subscription(self, msg_type, self.resolve_topic_name(topic), callback, as_profile(qos), raw, sent_at)
         self.subscriptions.append(sub)
         self.context.announce()
         return sub

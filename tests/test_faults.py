@@ -1,0 +1,91 @@
+"""Faults in running episodes, as real processes on DDS: a hostile peer publishing malformed and out-of-episode
+messages of every type the nodes take in, and a node killed with SIGKILL, with and without ``--respawn``."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from swarm_infiltration.hostile import HUGE, KINDS, HostilePeer
+from swarm_msgs_py.convert import AccelStamped
+from swarm_msgs_py.runtime import QOS_RELIABLE_LATEST, Node, spin_once
+
+from conftest import spin_until, swarm_processes
+
+pytestmark = pytest.mark.slow
+CLI = str(Path(sys.executable).parent / "swarm-infiltration")
+
+
+def launch(args: list[str], env: dict[str, str]) -> subprocess.Popen:
+    return subprocess.Popen(
+        [CLI, "run", *args, "--json"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
+def test_a_hostile_peer_on_the_domain_is_dropped_and_counted_and_the_episode_ends(context, node_env, domain_id):
+    proc = launch(
+        ["--planner", "dss1_cem", "--scenario", "easy", "--defenders", "20", "--rate-hz", "120"]
+        + ["--time-limit-s", "25", "--domain-id", str(domain_id)],
+        node_env,
+    )
+    node = Node("hostile", context=context)
+    peer = HostilePeer(node, huge_every=30)
+    deadline, due = time.monotonic() + 240, 0.0
+    while proc.poll() is None and time.monotonic() < deadline:
+        spin_once(node, timeout_sec=0.002)
+        if time.monotonic() >= due:  # 30 rounds a second: 780 messages, a new one every 1.3 ms
+            due = time.monotonic() + 1 / 30
+            peer.publish_round()
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    summary = json.loads(out)
+    assert summary["outcome"] in ("reached", "captured", "timeout") and summary["ticks"] > 1000
+    assert peer.rounds > 300 and set(peer.sent) == set(KINDS) | set(HUGE)
+    model, planner, sim = summary["model"], summary["planner_status"], summary["simulator_status"]
+    causes = ("stamp", "not_newer", "tick_jump", "swarm_size", "non_finite", "lengths", "too_large")
+    for cause in causes:  # the model reads every state (a deep queue); the planner only the newest of each take
+        assert int(model.get(f"dropped.state.{cause}", 0)) > 0, (cause, json.dumps(model))
+    dropped = {k.removeprefix("dropped.state."): int(v) for k, v in planner.items() if k.startswith("dropped.state.")}
+    assert set(dropped) <= set(causes) and sum(dropped.values()) > 100
+    for cause in ("stamp", "no_state", "non_finite", "lengths", "invalid", "too_large"):
+        assert int(planner[f"dropped.model.{cause}"]) > 0, cause
+    assert int(planner["status_dropped"]) > 0 and int(model["cycles"]) > 50 and int(planner["decisions"]) > 100
+    assert int(sim["commands_dropped"]) > 100 and int(sim["commands_received"]) > 100
+    assert float(summary["decisions_per_s"]) > 0  # the forged diagnostics hid only the keys they forged
+
+
+@pytest.mark.parametrize("respawn", [True, False], ids=["respawn", "no respawn"])
+def test_a_planner_killed_with_sigkill(context, node_env, domain_id, tmp_path, respawn):
+    proc = launch(
+        ["--planner", "naive", "--scenario", "easy", "--defenders", "20", "--rate-hz", "120"]
+        + ["--time-limit-s", "60", "--domain-id", str(domain_id), "--log-dir", str(tmp_path)]
+        + (["--respawn"] if respawn else []),
+        node_env,
+    )
+    commands = []
+    node = Node("watcher", context=context)
+    node.create_subscription(AccelStamped, "/attacker/cmd_accel", commands.append, QOS_RELIABLE_LATEST)
+    assert spin_until(context, lambda: len(commands) > 30, timeout=120)  # the planner is deciding
+    (planner,) = swarm_processes(domain_id, b"attacker_planner.planner_node")
+    os.kill(planner, signal.SIGKILL)
+    before = len(commands)
+    assert spin_until(context, lambda: proc.poll() is not None, timeout=180)
+    out, err = proc.communicate(timeout=60)
+    summary = json.loads(out)
+    assert summary["outcome"] in ("reached", "captured", "timeout")
+    assert summary["node_failures"][0]["node"] == "planner"
+    assert summary["node_failures"][0]["exit"] == "was killed by SIGKILL"
+    if respawn:  # the respawned planner drives the attacker again
+        assert proc.returncode == 0 and summary["respawns"] == {"planner": 1} and len(commands) - before > 30
+        assert "node 'planner' was killed by SIGKILL; respawned (1 of 5)" in err
+    else:  # without commands the attacker coasts: the episode still ends, and fails
+        assert proc.returncode == 1 and len(commands) - before <= 2
+        assert "node 'planner' was killed by SIGKILL and was not respawned; the episode ended:" in err
+    assert swarm_processes(domain_id) == []
