@@ -1,9 +1,12 @@
 """Fault injection (issue 17): real-time episodes (``swarm-infiltration run --respawn --record``) with one fault
 each, and broken files into the CLI. Per fault: what was injected, whether the episode still ended with an
-outcome, the nodes that died unexpectedly (a node killed on purpose and respawned is not one), respawns, and
-the simulator's rate, tick jitter p99 and overruns (its diagnostics, whole episode). The baseline is the same
-episode without a fault, run first in the same process; the ratio column is the fault's jitter p99 over the
-baseline's.
+outcome, the nodes that died unexpectedly (a node killed on purpose and respawned is not one), respawns, the
+simulator's overruns and tick jitter p99 (its diagnostics, whole episode), its worst tick jitter and lowest
+one-second rate from the fault on (its /diagnostics of each second: the maximum of the jitter over the last
+10 s, and ticks per second between two of them), the messages the model and planner dropped by cause, and
+the /swarm/state messages published (ticks + 1) but absent from the recording. The baseline is the same
+episode without a fault, run first in the same process; the ratio column is the fault's worst jitter over
+the baseline's.
 
 Faults: a hostile peer publishing 30 rounds a second of malformed and out-of-episode messages of every type
 the nodes take in (:mod:`swarm_infiltration.hostile`); SIGKILL of the model, the planner and the recorder at a
@@ -20,6 +23,7 @@ recording, be read up to its last complete chunk).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import multiprocessing
 import os
@@ -35,7 +39,8 @@ import numpy as np
 
 from swarm_infiltration.hostile import HostilePeer
 from swarm_msgs_py.convert import EpisodeStatus
-from swarm_msgs_py.runtime import QOS_LATCHED, Context, Node, spin_once
+from swarm_msgs_py.diagnostics import DiagnosticArray, values_of
+from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_LATCHED, Context, Node, spin_once
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig
 
 CLI = str(Path(sys.executable).parent / "swarm-infiltration")
@@ -75,13 +80,35 @@ class Injector:
         self.node = Node("fault_injection", context=self.ctx)
         self.phase = EpisodeStatus.PHASE_OBSERVING
         self.node.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED.with_depth(50))
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, QOS_DEFAULT.with_depth(50))
+        self.simulator: list[tuple[float, dict[str, str]]] = []  # (monotonic s, the simulator's diagnostics)
+        self.injected_at: float | None = None
         self.peer = HostilePeer(self.node, huge_every=30) if fault == "hostile" else None
         self.delay_s = float(rng.uniform(0.5, 5.0))
         self.running_since: float | None = None
         self.next_round = 0.0
+        self.stopped: tuple[int, float] | None = None  # (pid, when to send SIGCONT)
         self.done = False
         self.injected = 0
         self.hogs: list[multiprocessing.Process] = []
+
+    def on_diagnostics(self, msg: Any) -> None:
+        if msg.status and msg.status[0].hardware_id == "simulator":
+            self.simulator.append((time.monotonic(), values_of(msg)))
+
+    def during_fault(self) -> dict[str, float]:
+        """The simulator's worst jitter (ms) and lowest one-second rate (Hz) from the fault on."""
+        since = self.injected_at if self.injected_at is not None else 0.0
+        seen = [(t, v) for t, v in self.simulator if t >= since and "jitter_ms_max" in v]
+        rates = [
+            (float(b["tick"]) - float(a["tick"])) / (tb - ta)
+            for (ta, a), (tb, b) in itertools.pairwise(seen)
+            if float(b["tick"]) > float(a["tick"])  # the last ones come after the episode ended
+        ]
+        return {
+            "worst_jitter_ms": max((float(v["jitter_ms_max"]) for _, v in seen), default=float("nan")),
+            "lowest_rate_hz": min(rates, default=float("nan")),
+        }
 
     def on_status(self, msg: Any) -> None:
         if msg.phase in (EpisodeStatus.PHASE_OBSERVING, EpisodeStatus.PHASE_RUNNING):
@@ -89,6 +116,8 @@ class Injector:
 
     def step(self, now: float) -> None:
         spin_once(self.node, timeout_sec=0.005)
+        if self.fault in ("hostile", "cpu_hog", "baseline") and self.injected_at is None:
+            self.injected_at = now  # these last the whole episode
         if self.peer is not None:
             if now >= self.next_round and self.peer.publish_round():
                 self.next_round = now + 1 / 30
@@ -101,17 +130,20 @@ class Injector:
             self.injected = len(self.hogs)
         if self.phase == EpisodeStatus.PHASE_RUNNING and self.running_since is None:
             self.running_since = now
+        if self.stopped is not None and now >= self.stopped[1]:
+            os.kill(self.stopped[0], signal.SIGCONT)
+            self.stopped = None
         if self.done or self.running_since is None or now - self.running_since < self.delay_s:
             return
         action, node = self.fault.split("_", 1) if "_" in self.fault else ("", "")
         pid = node_pid(self.domain, MODULES.get(node, b"\0"))
         if action in ("kill", "stop") and pid is not None:
+            self.injected_at = now
             if action == "kill":
                 os.kill(pid, signal.SIGKILL)
             else:
                 os.kill(pid, signal.SIGSTOP)
-                time.sleep(self.stop_s)  # the fault itself: nothing of the episode waits for this process
-                os.kill(pid, signal.SIGCONT)
+                self.stopped = (pid, now + self.stop_s)
             self.injected = 1
         self.done = True
 
@@ -145,6 +177,14 @@ def episode(fault: str, args: argparse.Namespace, domain: int, folder: Path) -> 
         if not (fault.startswith("kill") and f["node"] == fault.removeprefix("kill_"))
     ]
     report = subprocess.run([CLI, "report", str(record), "--json"], capture_output=True, text=True, timeout=300)
+    recorded = json.loads(report.stdout)["messages"].get("/swarm/state", 0) if report.returncode == 0 else 0
+    dropped = {
+        f"{node}.{key.removeprefix('dropped.')}": int(value)
+        for node, status in (("model", summary.get("model", {})), ("planner", summary.get("planner_status", {})))
+        for key, value in status.items()
+        if key.startswith("dropped.")
+    }
+    dropped["simulator.commands"] = int(sim.get("commands_dropped", 0))
     return {
         "fault": fault,
         "injected": injector.injected,
@@ -158,6 +198,9 @@ def episode(fault: str, args: argparse.Namespace, domain: int, folder: Path) -> 
         "overruns": int(sim.get("overruns", -1)),
         "decisions_per_s": summary.get("decisions_per_s"),
         "report_readable": report.returncode == 0,
+        "states_lost": (summary["ticks"] + 1 - recorded) if "ticks" in summary else None,
+        "dropped": dropped,
+        **injector.during_fault(),
         "wall_s": time.monotonic() - started,
         "stderr_tail": (folder / f"{fault}.err").read_text().strip().splitlines()[-1:],
     }
@@ -210,10 +253,11 @@ def main() -> None:
     folder = Path(tempfile.mkdtemp(prefix="fault-injection-"))
     rows = []
     print(
-        f"{'fault':>14} | {'injected':>8} | {'exit':>4} | {'outcome':>8} | {'died':>10} | {'respawned':>9} | "
-        f"{'rate Hz':>7} | {'jitter p99 ms':>13} | {'overruns':>8} | {'report':>6} | ratio"
+        f"{'fault':>14} | {'injected':>8} | {'exit':>4} | {'outcome':>8} | {'died':>5} | {'respawned':>9} | "
+        f"{'rate Hz':>7} | {'low 1s Hz':>9} | {'jitter p99':>10} | {'worst ms':>8} | {'overruns':>8} | "
+        f"{'lost':>4} | ratio"
     )
-    print("-" * 120)
+    print("-" * 130)
     base = None
     for fault in (f for f in args.faults if f != "files"):
         r = episode(fault, args, args.domain_id, folder)
@@ -221,11 +265,17 @@ def main() -> None:
         base = base or r
         print(
             f"{fault:>14} | {r['injected']:>8} | {r['exit']:>4} | {r['outcome']!s:>8} | "
-            f"{','.join(r['unexpected_deaths']) or '-':>10} | {','.join(r['respawned']) or '-':>9} | "
-            f"{r['rate_hz']:>7.3f} | {r['jitter_ms_p99']:>13.3f} | {r['overruns']:>8} | "
-            f"{'read' if r['report_readable'] else 'NO':>6} | {r['jitter_ms_p99'] / base['jitter_ms_p99']:.2f}x",
+            f"{','.join(r['unexpected_deaths']) or '-':>5} | {','.join(r['respawned']) or '-':>9} | "
+            f"{r['rate_hz']:>7.3f} | {r['lowest_rate_hz']:>9.2f} | {r['jitter_ms_p99']:>10.3f} | "
+            f"{r['worst_jitter_ms']:>8.2f} | {r['overruns']:>8} | {r['states_lost']!s:>4} | "
+            f"{r['worst_jitter_ms'] / base['worst_jitter_ms']:.2f}x",
             flush=True,
         )
+    print()
+    for r in rows:
+        if r["dropped"]:
+            causes = ", ".join(f"{k} {v}" for k, v in sorted(r["dropped"].items()) if v)
+            print(f"{r['fault']:>14} dropped: {causes or 'nothing'}")
     if "files" in args.faults:
         whole = folder / "baseline.mcap"
         files = broken_files(folder, np.random.default_rng(args.seed), whole)

@@ -96,7 +96,8 @@ def test_model_outputs_must_come_after_a_state_move_forward_and_not_run_ahead():
     assert episode.admit_output(estimate_of, estimate(3), 0.0) is None  # no state yet
     episode.admit_state(state(100), 0.0)
     assert episode.admit_output(estimate_of, estimate(98), 0.0)["tick"] == 98
-    assert episode.admit_output(estimate_of, estimate(98), 0.1) is None
+    assert episode.admit_output(estimate_of, estimate(98), 0.05)["tick"] == 98  # DSS's next iteration
+    assert episode.admit_output(estimate_of, estimate(97), 0.1) is None
     assert episode.admit_output(estimate_of, estimate(100 + 2 * MAX_TICK_JUMP), 0.2) is None
     assert episode.admit_output(estimate_of, estimate(10**12), 0.3) is None
     assert episode.dropped == {"model.no_state": 2, "model.not_newer": 1, "model.stamp": 1}

@@ -6,7 +6,8 @@ episode it is in; every other message is dropped and counted by cause, never rai
 - ``lengths``, ``non_finite``, ``too_large``, ``stamp``, ``invalid``: the message itself is unusable
   (:class:`swarm_msgs_py.convert.MalformedMessageError`); a stamp must be the sim time of the message's tick
   and fit ``builtin_interfaces/Time``, so that nothing derived from it can fail to serialize;
-- ``not_newer``: its tick is not after the last one admitted (states and model outputs only move forward);
+- ``not_newer``: its tick is not after the last one admitted (states only move forward; a model output may
+  repeat the last tick, as DSS does with every iteration on the same newest state, but not go back);
 - ``tick_jump``: its tick is more than ``max_jump`` ticks ahead of the last one while that stream is live
   (a message was admitted less than ``silence_s`` ago). After a silence the jump is taken: a node that was
   stopped for a while goes on from the newest tick, while forged far-future ticks never get in as long as
@@ -50,11 +51,13 @@ def check_tick(tick: int) -> int:
 
 
 class TickStream:
-    """Ticks that only move forward, in steps of at most ``max_jump`` while the stream is live."""
+    """Ticks that only move forward, in steps of at most ``max_jump`` while the stream is live; with
+    ``repeats`` a tick may also come again (a model's later iteration on the same newest state)."""
 
-    def __init__(self, max_jump: int, silence_s: float) -> None:
+    def __init__(self, max_jump: int, silence_s: float, repeats: bool = False) -> None:
         self.max_jump = max_jump
         self.silence_s = silence_s
+        self.repeats = repeats
         self.tick: int | None = None
         self.at = -math.inf
 
@@ -62,7 +65,7 @@ class TickStream:
         """Why ``tick``, arriving at ``now_s`` (any monotonic clock, seconds), is not admitted (None: it is,
         and it becomes the last tick)."""
         if self.tick is not None:
-            if tick <= self.tick:
+            if tick < self.tick or (tick == self.tick and not self.repeats):
                 return "not_newer"
             if tick - self.tick > self.max_jump and now_s - self.at < self.silence_s:
                 return "tick_jump"
@@ -78,7 +81,7 @@ class Episode:
     ) -> None:
         self.max_defenders = max_defenders
         self.states = TickStream(max_jump, silence_s)
-        self.outputs = TickStream(max_jump, silence_s)
+        self.outputs = TickStream(max_jump, silence_s, repeats=True)
         self.defenders: int | None = None
         self.dropped: Counter[str] = Counter()
 
