@@ -1,12 +1,13 @@
 """Fault injection (issue 17): real-time episodes (``swarm-infiltration run --respawn --record``) with one fault
 each, and broken files into the CLI. Per fault: what was injected, whether the episode still ended with an
 outcome, the nodes that died unexpectedly (a node killed on purpose and respawned is not one), respawns, the
-simulator's overruns and tick jitter p99 (its diagnostics, whole episode), its worst tick jitter and lowest
-one-second rate from the fault on (its /diagnostics of each second: the maximum of the jitter over the last
-10 s, and ticks per second between two of them), the messages the model and planner dropped by cause, and
-the /swarm/state messages published (ticks + 1) but absent from the recording. The baseline is the same
-episode without a fault, run first in the same process; the ratio column is the fault's worst jitter over
-the baseline's.
+simulator's rate, overruns and tick jitter p99 (its diagnostics, whole episode), its worst tick jitter from
+the fault on (the largest of the maxima over the last 10 s that its /diagnostics report each second, sent
+from then on), the messages the model, planner and simulator dropped by cause, and
+the simulator's states missing from the recording: inside the recorded span (gaps) and after its last
+recorded state (for a killed recorder: its unflushed last chunk and everything after its death). The
+baseline is the same episode without a fault, run first in the same process; the ratio column is the
+fault's worst jitter over the baseline's.
 
 Faults: a hostile peer publishing 30 rounds a second of malformed and out-of-episode messages of every type
 the nodes take in (:mod:`swarm_infiltration.hostile`); SIGKILL of the model, the planner and the recorder at a
@@ -23,7 +24,6 @@ recording, be read up to its last complete chunk).
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import multiprocessing
 import os
@@ -80,8 +80,10 @@ class Injector:
         self.node = Node("fault_injection", context=self.ctx)
         self.phase = EpisodeStatus.PHASE_OBSERVING
         self.node.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED.with_depth(50))
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, QOS_DEFAULT.with_depth(50))
-        self.simulator: list[tuple[float, dict[str, str]]] = []  # (monotonic s, the simulator's diagnostics)
+        self.node.create_subscription(
+            DiagnosticArray, "/diagnostics", self.on_diagnostics, QOS_DEFAULT.with_depth(50), sent_at=True
+        )
+        self.simulator: list[tuple[float, dict[str, str]]] = []  # (sent at, s; the simulator's diagnostics)
         self.injected_at: float | None = None
         self.peer = HostilePeer(self.node, huge_every=30) if fault == "hostile" else None
         self.delay_s = float(rng.uniform(0.5, 5.0))
@@ -92,23 +94,18 @@ class Injector:
         self.injected = 0
         self.hogs: list[multiprocessing.Process] = []
 
-    def on_diagnostics(self, msg: Any) -> None:
+    def on_diagnostics(self, msg: Any, sent_ns: int) -> None:
+        """The simulator's diagnostics with the time it sent them (its clock, not this process's arrival)."""
         if msg.status and msg.status[0].hardware_id == "simulator":
-            self.simulator.append((time.monotonic(), values_of(msg)))
+            self.simulator.append((sent_ns / 1e9, values_of(msg)))
 
-    def during_fault(self) -> dict[str, float]:
-        """The simulator's worst jitter (ms) and lowest one-second rate (Hz) from the fault on."""
-        since = self.injected_at if self.injected_at is not None else 0.0
-        seen = [(t, v) for t, v in self.simulator if t >= since and "jitter_ms_max" in v]
-        rates = [
-            (float(b["tick"]) - float(a["tick"])) / (tb - ta)
-            for (ta, a), (tb, b) in itertools.pairwise(seen)
-            if float(b["tick"]) > float(a["tick"])  # the last ones come after the episode ended
-        ]
-        return {
-            "worst_jitter_ms": max((float(v["jitter_ms_max"]) for _, v in seen), default=float("nan")),
-            "lowest_rate_hz": min(rates, default=float("nan")),
-        }
+    def worst_jitter_ms(self) -> float:
+        """The simulator's worst tick jitter (ms) reported from the fault on."""
+        since = self.injected_at if self.injected_at is not None else 0.0  # time.time(), as the writers stamp
+        return max(
+            (float(v["jitter_ms_max"]) for t, v in self.simulator if t >= since and "jitter_ms_max" in v),
+            default=float("nan"),
+        )
 
     def on_status(self, msg: Any) -> None:
         if msg.phase in (EpisodeStatus.PHASE_OBSERVING, EpisodeStatus.PHASE_RUNNING):
@@ -117,7 +114,7 @@ class Injector:
     def step(self, now: float) -> None:
         spin_once(self.node, timeout_sec=0.005)
         if self.fault in ("hostile", "cpu_hog", "baseline") and self.injected_at is None:
-            self.injected_at = now  # these last the whole episode
+            self.injected_at = time.time()  # these last the whole episode
         if self.peer is not None:
             if now >= self.next_round and self.peer.publish_round():
                 self.next_round = now + 1 / 30
@@ -138,7 +135,7 @@ class Injector:
         action, node = self.fault.split("_", 1) if "_" in self.fault else ("", "")
         pid = node_pid(self.domain, MODULES.get(node, b"\0"))
         if action in ("kill", "stop") and pid is not None:
-            self.injected_at = now
+            self.injected_at = time.time()
             if action == "kill":
                 os.kill(pid, signal.SIGKILL)
             else:
@@ -177,7 +174,7 @@ def episode(fault: str, args: argparse.Namespace, domain: int, folder: Path) -> 
         if not (fault.startswith("kill") and f["node"] == fault.removeprefix("kill_"))
     ]
     report = subprocess.run([CLI, "report", str(record), "--json"], capture_output=True, text=True, timeout=300)
-    recorded = json.loads(report.stdout)["messages"].get("/swarm/state", 0) if report.returncode == 0 else 0
+    states = json.loads(report.stdout)["states"] if report.returncode == 0 else None
     dropped = {
         f"{node}.{key.removeprefix('dropped.')}": int(value)
         for node, status in (("model", summary.get("model", {})), ("planner", summary.get("planner_status", {})))
@@ -198,9 +195,10 @@ def episode(fault: str, args: argparse.Namespace, domain: int, folder: Path) -> 
         "overruns": int(sim.get("overruns", -1)),
         "decisions_per_s": summary.get("decisions_per_s"),
         "report_readable": report.returncode == 0,
-        "states_lost": (summary["ticks"] + 1 - recorded) if "ticks" in summary else None,
+        "states_gaps": states["last_tick"] - states["first_tick"] + 1 - states["count"] if states else None,
+        "states_after": summary["ticks"] - states["last_tick"] if states and "ticks" in summary else None,
         "dropped": dropped,
-        **injector.during_fault(),
+        "worst_jitter_ms": injector.worst_jitter_ms(),
         "wall_s": time.monotonic() - started,
         "stderr_tail": (folder / f"{fault}.err").read_text().strip().splitlines()[-1:],
     }
@@ -254,8 +252,8 @@ def main() -> None:
     rows = []
     print(
         f"{'fault':>14} | {'injected':>8} | {'exit':>4} | {'outcome':>8} | {'died':>5} | {'respawned':>9} | "
-        f"{'rate Hz':>7} | {'low 1s Hz':>9} | {'jitter p99':>10} | {'worst ms':>8} | {'overruns':>8} | "
-        f"{'lost':>4} | ratio"
+        f"{'rate Hz':>7} | {'jitter p99':>10} | {'worst ms':>8} | {'overruns':>8} | "
+        f"{'gaps':>4} | {'after':>5} | ratio"
     )
     print("-" * 130)
     base = None
@@ -266,8 +264,8 @@ def main() -> None:
         print(
             f"{fault:>14} | {r['injected']:>8} | {r['exit']:>4} | {r['outcome']!s:>8} | "
             f"{','.join(r['unexpected_deaths']) or '-':>5} | {','.join(r['respawned']) or '-':>9} | "
-            f"{r['rate_hz']:>7.3f} | {r['lowest_rate_hz']:>9.2f} | {r['jitter_ms_p99']:>10.3f} | "
-            f"{r['worst_jitter_ms']:>8.2f} | {r['overruns']:>8} | {r['states_lost']!s:>4} | "
+            f"{r['rate_hz']:>7.3f} | {r['jitter_ms_p99']:>10.3f} | "
+            f"{r['worst_jitter_ms']:>8.2f} | {r['overruns']:>8} | {r['states_gaps']!s:>4} | {r['states_after']!s:>5} | "
             f"{r['worst_jitter_ms'] / base['worst_jitter_ms']:.2f}x",
             flush=True,
         )

@@ -277,6 +277,8 @@ def report(rec: Recording) -> dict[str, Any]:
     statuses = [m for _, m in rec.decoded("/episode/status")]
     final = next((s for s in reversed(statuses) if s.outcome), None)
     worlds = rec.world_states
+    if final is not None:  # what a peer publishes after the episode's end is not of the episode
+        worlds = [(log, w) for log, w in worlds if w.tick <= final.tick]
     states = {w.tick: w.defender_pos for _, w in worlds}
     intervals = np.diff([log for log, _ in worlds]) / 1e6 if len(worlds) > 1 else np.array([])
     period_ms = 1000.0 / float(cfg.get("rate_hz", 60.0))
@@ -306,6 +308,9 @@ def report(rec: Recording) -> dict[str, Any]:
         "config": {k: cfg.get(k) for k in ("planner", "scenario", "defenders", "seed", "rate_hz")},
         "configured": bool(cfg),
         "defenders_seen": len(worlds[0][1].defender_pos) if worlds else None,
+        "states": {"count": len(worlds), "first_tick": worlds[0][1].tick, "last_tick": worlds[-1][1].tick}
+        if worlds
+        else None,
         "tick_interval_ms": _percentiles(intervals.tolist()),
         "tick_jitter_ms_p99": float(np.percentile(np.abs(intervals - period_ms), 99)) if len(intervals) else None,
         "simulator": diagnostics.get("simulator", {}),
