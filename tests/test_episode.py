@@ -120,7 +120,8 @@ def test_a_failing_node_fails_the_episode_and_nothing_is_left_behind():
     assert swarm_processes(92) == []
 
 
-def test_sigterm_stops_every_child():
+@pytest.mark.parametrize(("signum", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_signal_stops_every_child_and_sets_the_exit_status(signum, status):
     env = {**os.environ, "ROS_DOMAIN_ID": "93"}
     proc = subprocess.Popen(
         [CLI, "run", "--planner", "has", "--defenders", "30"],
@@ -133,9 +134,9 @@ def test_sigterm_stops_every_child():
     while len(swarm_processes(93)) < 4 and time.monotonic() < deadline:
         time.sleep(0.1)
     assert len(swarm_processes(93)) >= 4  # launcher, simulator, model and planner are up (as the check sees them)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signum)
     _out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 143 and "interrupted by SIGTERM" in err
+    assert proc.returncode == status and f"interrupted by {signal.Signals(signum).name}" in err
     assert swarm_processes(93) == []
 
 

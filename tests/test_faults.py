@@ -47,7 +47,8 @@ def test_a_hostile_peer_on_the_domain_is_dropped_and_counted_and_the_episode_end
     assert proc.returncode == 0, err
     summary = json.loads(out)
     assert summary["outcome"] in ("reached", "captured", "timeout") and summary["ticks"] > 1000
-    assert peer.rounds > 300 and set(peer.sent) == set(KINDS) | set(HUGE)
+    topics = {topic for topic, _ in (*KINDS.values(), *HUGE.values())}
+    assert peer.rounds > 300 and set(peer.sent) == set(KINDS) | set(HUGE) | {f"{t}_bad_utf8" for t in topics}
     model, planner, sim = summary["model"], summary["planner_status"], summary["simulator_status"]
     causes = ("stamp", "not_newer", "tick_jump", "swarm_size", "non_finite", "lengths", "too_large")
     for cause in causes:  # the model reads every state (a deep queue); the planner only the newest of each take
@@ -57,6 +58,8 @@ def test_a_hostile_peer_on_the_domain_is_dropped_and_counted_and_the_episode_end
     for cause in ("stamp", "no_state", "non_finite", "lengths", "invalid", "too_large"):
         assert int(planner[f"dropped.model.{cause}"]) > 0, cause
     assert int(planner["status_dropped"]) > 0 and int(model["cycles"]) > 50 and int(planner["decisions"]) > 100
+    for status in (model, planner, sim):  # the frame_ids that are not UTF-8
+        assert int(status["dropped.undecodable"]) > 10
     assert int(sim["commands_dropped"]) > 100 and int(sim["commands_received"]) > 100
     assert float(summary["decisions_per_s"]) > 0  # the forged diagnostics hid only the keys they forged
 

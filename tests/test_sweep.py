@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from swarm_infiltration import sweep as sweeping
 from swarm_infiltration.campaign import (
     Config,
     fisher_p,
@@ -38,6 +39,7 @@ from swarm_infiltration.sweep import (
     claimed_domain_id,
     episode_row,
     plan_episodes,
+    run_episode,
 )
 
 CLI = str(Path(sys.executable).parent / "swarm-infiltration")
@@ -98,6 +100,20 @@ def test_claimed_domains_are_exclusive_and_released(tmp_path):
         assert first != second and min(first, second) >= 101
     with claimed_domain_id(tmp_path) as again:
         assert again == first
+
+
+def test_a_failed_episode_is_tried_once_more_and_its_failed_attempts_are_kept(monkeypatch):
+    spec = plan_episodes(["easy"], [20], ["naive"], 1, 0)[0]
+    outcomes = iter([{"key": spec.key, "error": "node 'planner' was killed by SIGKILL"}, {"key": spec.key, "x": 1}])
+    monkeypatch.setattr(sweeping, "_attempt", lambda *_: next(outcomes))
+    row = run_episode(spec)
+    assert row["x"] == 1 and row["failed_attempts"] == [
+        {"attempt": 1, "key": spec.key, "error": "node 'planner' was killed by SIGKILL"}
+    ]
+    twice = iter([{"key": spec.key, "error": "first"}, {"key": spec.key, "error": "second"}])
+    monkeypatch.setattr(sweeping, "_attempt", lambda *_: next(twice))
+    row = run_episode(spec)
+    assert row["error"] == "second" and [a["error"] for a in row["failed_attempts"]] == ["first", "second"]
 
 
 def test_results_file_resumes_and_refuses_other_columns(tmp_path):

@@ -6,9 +6,10 @@ states with ticks beyond ``builtin_interfaces/Time``, older ticks, far jumps, an
 of unequal length, a stamp of another tick and (every ``huge_every`` rounds) 200 001 defenders; HAS forecasts
 and DSS estimates that are inconsistent, non-finite, out of range, oversized or from the future; commands
 that are non-finite or stamped in the future or long ago; statuses with an unknown phase; diagnostics whose
-values are not numbers. None of them is a valid message of the episode, so every node must drop and count
-each one and go on; a forged *valid* message (a plausible next state, a final status) is what only DDS
-Security can keep out (README, "Security").
+values are not numbers; and, on each of those topics, a message whose frame_id is not UTF-8. None of them is a
+valid message of the episode, so every node must drop and count each one and go on; a forged *valid*
+message (a plausible next state, a final status) is what only DDS Security can keep out (README,
+"Faults, hostile input and security").
 """
 
 from __future__ import annotations
@@ -146,6 +147,12 @@ class HostilePeer:
     def _on_state(self, msg: Any, sent_ns: int) -> None:
         self.episode.admit_state(msg, sent_ns / 1e9)
 
+    def _bad_utf8(self, topic: str, msg: Any) -> None:
+        """``msg`` with its frame_id bytes made invalid UTF-8: it passes Cyclone DDS's checks (which refuse
+        plain random bytes at the writer) and fails to decode at the reader (``<topic>_bad_utf8``)."""
+        self.pubs[topic].publish_raw(msg.serialize().replace(b"world", b"w\xffrld", 1))
+        self.sent[f"{topic}_bad_utf8"] += 1
+
     def _round(self) -> Iterator[tuple[str, str, Any]]:
         kinds = dict(KINDS)
         if self.rounds % self.huge_every == self.huge_every - 1:
@@ -159,8 +166,12 @@ class HostilePeer:
         sent) until the first real state has arrived."""
         if self.episode.defenders is None:
             return False
+        corrupted: set[str] = set()
         for kind, topic, msg in self._round():
             self.pubs[topic].publish(msg)
             self.sent[kind] += 1
+            if topic not in corrupted:
+                corrupted.add(topic)
+                self._bad_utf8(topic, msg)
         self.rounds += 1
         return True

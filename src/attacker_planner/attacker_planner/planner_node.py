@@ -225,6 +225,7 @@ class PlannerNode(Node):
     def publish_diagnostics(self) -> None:
         span = self.last_decision - self.first_decision if self.first_decision is not None else 0.0
         counts = {**self.counts, **self.decider.counts, **self.episode.counts()}
+        counts["dropped.undecodable"] = self.undecodable()
         values = {
             "planner": self.kind,
             **counts,

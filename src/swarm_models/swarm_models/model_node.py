@@ -165,6 +165,7 @@ class ModelNode(Node):
             "model": self.kind,
             "cycles": self.cycles,
             **self.episode.counts(),
+            "dropped.undecodable": self.undecodable(),
             **self.cycle.summary("cycle_ms"),
         }
         if self.kind == "has":

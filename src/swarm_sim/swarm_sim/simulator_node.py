@@ -298,6 +298,7 @@ class Simulator(Node):
             **self.tick_cost.summary("tick_cost_ms"),
             **self.command_latency.summary("command_latency_ticks"),
             **self.counts,
+            "dropped.undecodable": self.undecodable(),
         }
         level = WARN if values["overruns"] or self.counts["commands_dropped"] else OK
         self.diag_pub.publish(diagnostic_array(self.sim_stamp_ns(), "simulator: ticks", values, level))

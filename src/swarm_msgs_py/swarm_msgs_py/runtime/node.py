@@ -461,6 +461,10 @@ class Node:
         self.context.announce()
         return sub
 
+    def undecodable(self) -> int:
+        """Samples this node's subscriptions received but could not decode (dropped, never raised)."""
+        return sum(sub.dropped for sub in self.subscriptions)
+
     def create_service(self, srv_type: str, name: str, handler: Callable[[Any], dict[str, Any]]) -> Service:
         """Serve ``srv_type`` (``pkg/srv/Type``) at ``name`` (relative names are the node's own:
         ``list_parameters`` is ``/<namespace>/<node>/list_parameters``); see :mod:`.services`."""
