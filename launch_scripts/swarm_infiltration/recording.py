@@ -72,17 +72,21 @@ class Recording:
     truncated: bool = False
     skipped: Counter[str] = field(default_factory=Counter)
 
-    def decoded(self, topic: str) -> list[tuple[int, Any]]:
-        """The topic's messages as (log time, message); undecodable ones are skipped and counted."""
+    def _decode(self, topic: str) -> list[tuple[int, int, Any]]:
+        """The topic's messages as (log time, publish time, message); undecodable ones skipped and counted."""
         if topic not in self.types:
             return []
         cls, out = message_type(self.types[topic]), []
-        for log, _pub, data in self.messages[topic]:
+        for log, pub, data in self.messages[topic]:
             try:
-                out.append((log, cls.deserialize(data, has_header=True)))
+                out.append((log, pub, cls.deserialize(data, has_header=True)))
             except Exception:  # any CDR the type cannot hold: the decoder's error types are not specified
                 self.skipped[topic] += 1
         return out
+
+    def decoded(self, topic: str) -> list[tuple[int, Any]]:
+        """The topic's messages as (log time, message); undecodable ones are skipped and counted."""
+        return [(log, msg) for log, _pub, msg in self._decode(topic)]
 
     def read(self, topic: str, unpack: Callable[[Any], Any]) -> list[tuple[int, Any]]:
         """The topic's messages through ``unpack``; those it rejects as malformed are skipped and counted."""
@@ -98,9 +102,8 @@ class Recording:
     def world_states(self) -> list[tuple[int, WorldArrays]]:
         """The states of /swarm/state that a node of the episode would admit, as (log time, arrays)."""
         episode, worlds = Episode(), []
-        sent = {log: pub for log, pub, _ in self.messages.get("/swarm/state", [])}
-        for log, msg in self.decoded("/swarm/state"):
-            world = episode.admit_state(msg, sent[log] / 1e9)
+        for log, pub, msg in self._decode("/swarm/state"):
+            world = episode.admit_state(msg, pub / 1e9)
             if world is not None:
                 worlds.append((log, world))
         self.skipped["/swarm/state"] += sum(episode.dropped.values())
