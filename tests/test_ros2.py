@@ -172,24 +172,35 @@ SUBSCRIBER = textwrap.dedent(
 
 def test_an_rclpy_node_subscribes_to_every_topic_of_the_graph(workspace, node_env, domain_id):
     """A simulator, both models (HAS and DSS, as two nodes) and a planner; an rclpy node subscribes to every
-    topic of ARCHITECTURE.md section 4 with our types and receives each of them."""
+    topic of ARCHITECTURE.md section 4 with our types and receives each of them. The simulator starts once
+    every other node is in the graph: an episode can end (the attacker reaches the target) before a node that
+    starts late on a busy machine has seen a state."""
     common = ["-p", "observe_ticks:=120"]
     nodes = [
-        start(["swarm-sim", "--ros-args", "-p", "defenders:=12", "-p", "time_limit_s:=600.0", *common], node_env),
         start(["swarm-model", "--ros-args", "-p", "model:=has", *common], node_env),
         start(["swarm-model", "--ros-args", "-r", "__node:=dss_model", "-p", "model:=dss1", *common], node_env),
         start(["swarm-planner", "--ros-args", "-p", "planner:=has", "-p", "search:=cem"], node_env),
     ]
     env = dict(workspace, ROS_DOMAIN_ID=str(domain_id))
     topics = json.dumps({t.name: t.type for t in TOPICS})
+    subscriber = subprocess.Popen(
+        [sys.executable, "-c", SUBSCRIBER, topics, "150"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        proc = subprocess.run(
-            [sys.executable, "-c", SUBSCRIBER, topics, "120"], env=env, capture_output=True, text=True, timeout=180
+        wait_for_graph(
+            workspace, domain_id, ("/swarm_model", "/dss_model", "/planner", "/ros_user"), {"/swarm/state": 4}
         )
+        sim = ["swarm-sim", "--ros-args", "-p", "defenders:=12", "-p", "time_limit_s:=600.0", *common]
+        nodes.append(start(sim, node_env))
+        out, err = subscriber.communicate(timeout=200)
     finally:
-        stop(*nodes)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    seen = json.loads(proc.stdout.strip().splitlines()[-1])
+        stop(subscriber, *nodes)
+    assert subscriber.returncode == 0, err[-3000:]
+    seen = json.loads(out.strip().splitlines()[-1])
     assert all(seen.values()), seen
 
 
