@@ -80,3 +80,13 @@ def swarm_processes(domain_id: int, mark: bytes | None = None) -> list[int]:
         if f"ROS_DOMAIN_ID={domain_id}".encode() in environ and ours and b"pytest" not in cmdline:
             found.append(int(entry.name))
     return found
+
+
+def protobuf_class(descriptor_set: bytes, name: str) -> type:
+    """The protobuf message class ``name`` of a serialized FileDescriptorSet (a Foxglove channel's schema)."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    pool = descriptor_pool.DescriptorPool()
+    for f in descriptor_pb2.FileDescriptorSet.FromString(descriptor_set).file:
+        pool.Add(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))

@@ -23,9 +23,10 @@ import sys
 from pathlib import Path
 
 from attacker_planner.episode_graph import DEFAULT_PLANNER, PLANNERS
-from swarm_infiltration import plots, recording, scenarios, trace
+from swarm_infiltration import animate, plots, recording, scenarios, trace
 from swarm_infiltration import sweep as sweeping
 from swarm_infiltration.launcher import Episode, EpisodeConfig, EpisodeFailedError, EpisodeInterruptedError
+from swarm_infiltration.live import live_warning
 from swarm_sim.scenario import ScenarioError, load_scenario
 
 
@@ -54,6 +55,22 @@ def _assignment(text: str) -> str:
     if ":=" not in text or text.startswith(":="):
         raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected NAME:=VALUE")
     return text
+
+
+def _live_arguments(cmd: argparse.ArgumentParser) -> None:
+    cmd.add_argument("--live", action="store_true", help="serve a live view to Foxglove (ws://HOST:PORT)")
+    cmd.add_argument("--live-host", default="127.0.0.1", help="address of the live view (127.0.0.1)")
+    cmd.add_argument("--live-port", type=_port, default=8765, help="TCP port of the live view (8765)")
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected a TCP port in [0, 65535]")
+    return value
 
 
 def parser() -> argparse.ArgumentParser:
@@ -89,12 +106,14 @@ def parser() -> argparse.ArgumentParser:
             metavar="NAME:=VALUE",
             help=f"extra parameter for the {node} node (repeatable)",
         )
-    run.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    run.add_argument("--json", action="store_true", help="print the summary as one JSON object (no status line)")
+    _live_arguments(run)
     replay = sub.add_parser("replay", help="republish a recording with its original timing")
     replay.add_argument("file")
     replay.add_argument("--rate", type=_positive(float), default=1.0, help="speed factor (1.0)")
     replay.add_argument("--domain-id", type=_positive(int))
     replay.add_argument("--topics", nargs="+", metavar="TOPIC", help="replay only these topics")
+    _live_arguments(replay)
     report = sub.add_parser("report", help="outcome, timings and model quality of a recording")
     report.add_argument("file")
     report.add_argument("--json", action="store_true")
@@ -119,6 +138,7 @@ def parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="figures 5-9 and the results table of a sweep folder")
     plot.add_argument("folder", type=Path)
     scenarios.add_parser(sub)
+    animate.add_parser(sub)
     return top
 
 
@@ -152,11 +172,14 @@ def run_command(args: argparse.Namespace) -> int:
         model_params=args.model_param,
         planner_params=args.planner_param,
         respawn=args.respawn,
+        live_host=args.live_host if args.live else None,
+        live_port=args.live_port,
     )
+    live_warning("swarm-infiltration run", args)
     if args.log_dir:
         args.log_dir.mkdir(parents=True, exist_ok=True)
     try:
-        summary = Episode(config, args.log_dir).run()
+        summary = Episode(config, args.log_dir, progress=not args.json).run()
     except EpisodeInterruptedError as exc:
         print(f"swarm-infiltration run: episode stopped: {exc}", file=sys.stderr)
         return 128 + exc.signum
@@ -260,6 +283,7 @@ def main(argv: list[str] | None = None) -> int:
         "sweep": sweep_command,
         "plot": plots.plot_command,
         "scenario": scenarios.scenario_command,
+        "render": animate.render_command,
     }
     return commands[args.command](args)
 

@@ -31,22 +31,26 @@ from pathlib import Path
 from typing import Any
 
 from attacker_planner.episode_graph import DEFAULT_PLANNER, MONTE_CARLO, OBSERVE_TICKS, START_TIMEOUT_S, node_parameters
+from swarm_infiltration.progress import PHASES, Progress
 from swarm_msgs_py import __version__
-from swarm_msgs_py.convert import EpisodeStatus
+from swarm_msgs_py.convert import EpisodeStatus, WorldState
 from swarm_msgs_py.diagnostics import DiagnosticArray, values_of
-from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_LATCHED, Context, Node, spin_once
+from swarm_msgs_py.runtime import QOS_BEST_EFFORT_LATEST, QOS_DEFAULT, QOS_LATCHED, Context, Node, spin_once
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig
-from swarm_sim.scenario import load_scenario
+from swarm_sim.scenario import TICKS_PER_SECOND, load_scenario
 
 MODULES = {
     "simulator": "swarm_sim.simulator_node",
     "model": "swarm_models.model_node",
     "planner": "attacker_planner.planner_node",
     "recorder": "swarm_infiltration.recorder",
+    "live": "swarm_infiltration.live",
 }
 
 
 RESPAWNABLE = ("model", "planner")
+VIEWERS = ("live",)
+"""Nodes whose death is reported but does not fail the episode: they only show it."""
 MAX_RESPAWNS = 5
 """Restarts of one node in one episode, beyond which a crash loop fails the episode."""
 
@@ -93,9 +97,12 @@ class EpisodeConfig:
     model_params: list[str] = field(default_factory=list)
     planner_params: list[str] = field(default_factory=list)
     respawn: bool = False
+    live_host: str | None = None
+    live_port: int = 8765
 
-    def node_commands(self) -> dict[str, list[str]]:
-        """The command line of each node of this episode."""
+    def node_commands(self, observers: int = 0) -> dict[str, list[str]]:
+        """The command line of each node of this episode; ``observers``: other subscribers of /swarm/state
+        (the launcher's status line) that tick 0 waits for."""
         params = node_parameters(
             self.planner,
             self.scenario,
@@ -104,7 +111,7 @@ class EpisodeConfig:
             self.rate_hz,
             self.time_limit_s,
             self.start_bearing_deg,
-            recorders=self.record is not None,
+            recorders=(self.record is not None) + (self.live_host is not None) + observers,
         )
         extra = {"simulator": self.sim_params, "model": self.model_params, "planner": self.planner_params}
         nodes = {name: _args(values, extra[name]) for name, values in params.items()}
@@ -115,6 +122,8 @@ class EpisodeConfig:
                 "version": __version__,
             }
             nodes["recorder"] = _args({"output": self.record, "metadata_json": json.dumps(meta)}, [])
+        if self.live_host is not None:
+            nodes["live"] = _args({"host": self.live_host, "port": self.live_port}, [])
         return {name: [sys.executable, "-m", MODULES[name], *args] for name, args in nodes.items()}
 
 
@@ -127,8 +136,9 @@ def _args(params: dict[str, Any], extra: list[str]) -> list[str]:
     return out
 
 
-NICENESS = {"simulator": 0, "model": 10, "planner": 10, "recorder": 5}
-"""The simulator keeps the world's time: when the CPUs are busy, the thinking nodes yield to it."""
+NICENESS = {"simulator": 0, "model": 10, "planner": 10, "recorder": 5, "live": 15}
+"""The simulator keeps the world's time: when the CPUs are busy, the thinking nodes yield to it, and the
+live view to all of them."""
 
 
 def _child_setup(niceness: int):
@@ -148,12 +158,14 @@ class _Monitor(Node):
     def __init__(self, context: Context) -> None:
         super().__init__("launcher", context=context)
         self.final: Any = None
+        self.phase = ""
         self.diagnostics: dict[str, dict[str, str]] = {}
         # deep queues: a peer's messages in between must not push the final status out before it is taken
         self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED.with_depth(50))
         self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, QOS_DEFAULT.with_depth(50))
 
     def on_status(self, msg: Any) -> None:
+        self.phase = PHASES.get(msg.phase, "")
         if msg.outcome:
             self.final = msg
 
@@ -172,8 +184,9 @@ def default_domain_id() -> int:
 class Episode:
     """Runs one episode; ``run()`` returns the summary or raises :class:`EpisodeFailedError`."""
 
-    def __init__(self, config: EpisodeConfig, log_dir: Path | None = None) -> None:
+    def __init__(self, config: EpisodeConfig, log_dir: Path | None = None, progress: bool = False) -> None:
         self.config = config
+        self.progress = progress
         self.domain_id = config.domain_id if config.domain_id is not None else default_domain_id()
         self.log_dir = log_dir or Path(tempfile.mkdtemp(prefix="swarm-episode-"))
         self.children: dict[str, subprocess.Popen] = {}
@@ -183,8 +196,8 @@ class Episode:
         self.commands: dict[str, list[str]] = {}
         self._handled: set[subprocess.Popen] = set()
 
-    def _start(self) -> None:
-        self.commands = self.config.node_commands()
+    def _start(self, observers: int) -> None:
+        self.commands = self.config.node_commands(observers)
         for name in self.commands:
             self._spawn(name, "w")
 
@@ -215,7 +228,8 @@ class Episode:
                 raise EpisodeFailedError(f"{what}: {self._log_tail(name)}")
             respawn = self.config.respawn and name in RESPAWNABLE and self.respawns.get(name, 0) < MAX_RESPAWNS
             failure = {"node": name, "exit": exit_description(code), "log_tail": self._log_tail(name)}
-            self.failures.append({**failure, "respawned": respawn})
+            if name not in VIEWERS:
+                self.failures.append({**failure, "respawned": respawn})
             if respawn:
                 self.respawns[name] = self.respawns.get(name, 0) + 1
                 self._spawn(name, "a")
@@ -254,17 +268,25 @@ class Episode:
             ),
         )
         monitor = _Monitor(ctx)
+        progress = Progress(int(cfg.time_limit_s * TICKS_PER_SECOND), self.progress)
+        if progress.enabled:
+            # the line shows the newest state and drops the rest
+            monitor.create_subscription(WorldState, "/swarm/state", progress.state, QOS_BEST_EFFORT_LATEST, raw=True)
         previous = {sig: signal.signal(sig, self._interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
         started = time.monotonic()
         wall_limit = START_TIMEOUT_S + cfg.time_limit_s * 60.0 / cfg.rate_hz * 1.5 + 30.0
         try:
-            self._start()
+            self._start(observers=int(progress.enabled))
             while True:
                 spin_once(monitor, timeout_sec=0.05)
                 if self.interrupted is not None:
                     raise EpisodeInterruptedError(self.interrupted)
                 if self._check_children():
                     break
+                diagnostics = monitor.diagnostics
+                progress.refresh(
+                    time.monotonic(), monitor.phase, diagnostics.get("planner", {}), diagnostics.get("swarm_model", {})
+                )
                 if time.monotonic() - started > wall_limit:
                     raise EpisodeFailedError(f"no outcome after {wall_limit:.0f} s")
             end = time.monotonic() + 3.0
@@ -289,6 +311,7 @@ class Episode:
                 )
             return summary
         finally:
+            progress.close()
             self.stop_children()
             for sig, handler in previous.items():
                 signal.signal(sig, handler)

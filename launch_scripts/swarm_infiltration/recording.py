@@ -13,6 +13,7 @@ import json
 import os
 import signal
 import struct
+import subprocess
 import sys
 import time
 from collections import Counter, defaultdict
@@ -29,6 +30,8 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from attacker_planner.decision import estimate_of
+from swarm_infiltration.launcher import exit_description
+from swarm_infiltration.live import live_warning
 from swarm_infiltration.recorder import METADATA_NAME
 from swarm_infiltration.render import render
 from swarm_models.dss import normalised_squared_error
@@ -161,8 +164,13 @@ def read_recording(path: str) -> Recording:
 
 
 # replay ---------------------------------------------------------------------------------------------------------
-def replay(rec: Recording, rate: float, context: Context) -> int:
-    """Publish every message at its original log time (scaled by ``rate``); return how many were sent."""
+VIEWER_WAIT_S = 30.0
+"""Seconds a replay with ``--live`` waits for the live view to subscribe before it starts."""
+
+
+def replay(rec: Recording, rate: float, context: Context, viewers: int = 0) -> int:
+    """Publish every message at its original log time (scaled by ``rate``), once ``viewers`` subscribers of
+    /swarm/state are matched (at most :data:`VIEWER_WAIT_S`); return how many were sent."""
     node = Node("replay", context=context)
     pubs = {
         topic: node.create_publisher(
@@ -174,6 +182,10 @@ def replay(rec: Recording, rate: float, context: Context) -> int:
     if not events:
         return 0
     time.sleep(1.0)  # let subscribers discover the replay's writers before the first message
+    state = pubs.get("/swarm/state")
+    deadline = time.monotonic() + VIEWER_WAIT_S
+    while state is not None and state.get_subscription_count() < viewers and time.monotonic() < deadline:
+        time.sleep(0.05)
     start_wall, start_log = time.monotonic_ns(), events[0][0]
     for log, topic, data in events:
         due = start_wall + int((log - start_log) / rate)
@@ -211,12 +223,29 @@ def replay_command(args: argparse.Namespace) -> int:
         )
     signal.signal(signal.SIGINT, lambda *_: context.request_stop())
     signal.signal(signal.SIGTERM, lambda *_: context.request_stop())
+    viewer = _start_live_view(args) if args.live else None
     try:
-        sent = replay(rec, args.rate, context)
+        sent = replay(rec, args.rate, context, viewers=int(viewer is not None))
     finally:
         context.shutdown()
+        if viewer is not None:
+            viewer.send_signal(signal.SIGINT)
+            viewer.wait(timeout=10)
+    if viewer is not None and viewer.returncode not in (0, -signal.SIGINT):
+        print(f"swarm-infiltration replay: error: the live view {exit_description(viewer.returncode)}", file=sys.stderr)
+        return 2 if viewer.returncode == 2 else 1
     print(f"replayed {sent} messages from {args.file}")
     return 0
+
+
+def _start_live_view(args: argparse.Namespace) -> subprocess.Popen:
+    """``swarm-foxglove`` on the replay's domain (its log goes to this process's stderr)."""
+    live_warning("swarm-infiltration replay", args)
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    cmd = [sys.executable, "-m", "swarm_infiltration.live", "--ros-args"]
+    cmd += ["-p", f"host:={json.dumps(args.live_host)}", "-p", f"port:={args.live_port}"]
+    return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL)
 
 
 # report ---------------------------------------------------------------------------------------------------------

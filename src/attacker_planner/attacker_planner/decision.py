@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from attacker_planner.kinematics import rollout_paths
 from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.naive import flee_accel, naive_accel
 from attacker_planner.sequence import SequencePlan, SequencePlanner
@@ -43,6 +44,7 @@ class Decider:
         self.search = p["search"] if self.kind in ("has", "dss") else "paper"
         self.sequence = self._sequence() if self.search == "cem" else None
         self.last_plan: SequencePlan | None = None
+        self.last_action: np.ndarray | None = None  # the paper search's last constant action
         self.counts = {"naive_fallbacks": 0, "no_model": 0}
 
     def tune(self, name: str, value: Any) -> None:
@@ -112,6 +114,7 @@ class Decider:
         if self.kind == "naive" or model is None or world.tick - model["tick"] > self.p["stale_ticks"]:
             if self.kind != "naive":
                 self.counts["naive_fallbacks"] += 1
+            self.last_action = None  # no plan to show
             accel = naive_accel(world.attacker_pos, world.target, world.defender_pos, self.p["naive_accel"])
             norm = np.hypot(*accel)
             return accel * (self.p["naive_accel"] / norm) if norm > self.p["naive_accel"] else accel
@@ -140,7 +143,21 @@ class Decider:
                 defenders,
                 world.capture_radius if margin is None else margin,
             )
+        self.last_action = plan.action
         return plan.action
+
+    def planned_path(self, world: Any) -> np.ndarray | None:
+        """The attacker's positions (T, 2) on the plan chosen last from ``world``: the sequence search's path,
+        or the paper search's constant action rolled out over its horizon (paper 3.3); None for the naive
+        planners and while no plan was made."""
+        if self.sequence is not None:
+            return None if self.last_plan is None else self.last_plan.path
+        if self.last_action is None:
+            return None
+        paths = rollout_paths(
+            world.attacker_pos, world.attacker_vel, self.last_action[None], self.p["horizon"], self.mc.drive_speed
+        )
+        return paths[:, 0]
 
     def _plan_sequence(self, world: Any, model: dict[str, Any], clock: Callable[[], float] | None) -> np.ndarray:
         """One cycle of the sequence search (``search:=cem``) on the newest model output."""

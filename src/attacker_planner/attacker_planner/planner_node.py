@@ -16,14 +16,16 @@ two searches:
   attacker on that candidate's path. Its diagnostics report the plan's predicted clearance, time to target
   and capture probability, and the candidates evaluated.
 
-Every command is stamped with the stamp of the state it was computed from. States and model outputs that do
-not fit the episode (:mod:`swarm_sim.admission`) are dropped and counted by cause. ``rollouts``, ``budget_ms``,
-``failure_cost`` and ``encounter_ticks`` can change while it runs (``ros2 param set``); the others are read
-at start.
+Every command is stamped with the stamp of the state it was computed from; the chosen plan's path goes out
+on /attacker/plan (nav_msgs/Path, ``plan_rate_hz``) for viewers such as Foxglove and RViz. States and model
+outputs that do not fit the episode (:mod:`swarm_sim.admission`) are dropped and counted by cause.
+``rollouts``, ``budget_ms``, ``failure_cost`` and ``encounter_ticks`` can change while it runs
+(``ros2 param set``); the others are read at start.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from functools import partial
@@ -50,9 +52,11 @@ from swarm_msgs_py.runtime import (
     Node,
     ParameterDescriptor,
     ParameterSpec,
+    message_type,
     run_node,
 )
 from swarm_sim.admission import Episode
+from swarm_sim.views import path_cdr
 
 PARAMETERS = (
     ParameterSpec("planner", "naive", ParameterDescriptor("decision method", choices=(*NAIVE, "has", "dss"))),
@@ -121,6 +125,11 @@ PARAMETERS = (
         ParameterDescriptor("cem, HAS: the model's ellipse confidence", from_value=0.5, to_value=0.99999999),
     ),
     ParameterSpec(
+        "plan_rate_hz",
+        10.0,
+        ParameterDescriptor("rate of the chosen plan's path on /attacker/plan (0: not published)", from_value=0.0),
+    ),
+    ParameterSpec(
         "threads",
         1,
         ParameterDescriptor(
@@ -133,6 +142,10 @@ PARAMETERS = (
     ),
 )
 
+
+PLAN_POSES = 100
+"""Poses of a published plan: its path thinned to one pose every few ticks."""
+Path = message_type("nav_msgs/msg/Path")
 
 PHASES = frozenset(
     (
@@ -156,6 +169,9 @@ class PlannerNode(Node):
         self.kind = p["planner"]
         self.cmd = self.create_publisher(AccelStamped, "/attacker/cmd_accel", QOS_RELIABLE_LATEST)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
+        self.plan_pub = self.create_publisher(Path, "/attacker/plan", QOS_DEFAULT)
+        self.plan_every_s = 1.0 / p["plan_rate_hz"] if p["plan_rate_hz"] > 0 else math.inf
+        self.plan_published = -math.inf
         self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST, sent_at=True)
         self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED.with_depth(16))
         if self.kind == "has":
@@ -221,6 +237,17 @@ class PlannerNode(Node):
         self.last_decision = time.monotonic()
         if self.first_decision is None:
             self.first_decision = self.last_decision
+        if self.last_decision - self.plan_published >= self.plan_every_s:
+            self.publish_plan(world)
+
+    def publish_plan(self, world: Any) -> None:
+        """The chosen plan's path (at most :data:`PLAN_POSES` poses along it) on /attacker/plan."""
+        path = self.decider.planned_path(world)
+        if path is None or len(path) == 0:
+            return
+        step = -(-len(path) // PLAN_POSES)
+        self.plan_pub.publish_raw(path_cdr(np.vstack([world.attacker_pos, path[step - 1 :: step]]), world.stamp_ns))
+        self.plan_published = self.last_decision
 
     def publish_diagnostics(self) -> None:
         span = self.last_decision - self.first_decision if self.first_decision is not None else 0.0

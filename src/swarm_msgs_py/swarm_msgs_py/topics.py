@@ -24,6 +24,7 @@ TOPICS = (
     TopicInfo("/attacker/pose", "geometry_msgs/msg/PoseStamped", QOS_DEFAULT),
     TopicInfo("/episode/status", "swarm_msgs/msg/EpisodeStatus", QOS_LATCHED),
     TopicInfo("/attacker/cmd_accel", "geometry_msgs/msg/AccelStamped", QOS_RELIABLE_LATEST),
+    TopicInfo("/attacker/plan", "nav_msgs/msg/Path", QOS_DEFAULT),
     TopicInfo("/swarm_model/ellipses", "swarm_msgs/msg/EllipseForecast", QOS_RELIABLE_LATEST),
     TopicInfo("/swarm_model/estimate", "swarm_msgs/msg/SwarmEstimate", QOS_RELIABLE_LATEST),
     TopicInfo("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_DEFAULT),

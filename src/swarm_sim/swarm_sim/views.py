@@ -68,6 +68,8 @@ class _RosbagsTypes:
         self.Point = store.types["geometry_msgs/msg/Point"]
         self.Quaternion = store.types["geometry_msgs/msg/Quaternion"]
         self.PoseArray = store.types["geometry_msgs/msg/PoseArray"]
+        self.PoseStamped = store.types["geometry_msgs/msg/PoseStamped"]
+        self.Path = store.types["nav_msgs/msg/Path"]
         self.Header = store.types["std_msgs/msg/Header"]
         self.Time = store.types["builtin_interfaces/msg/Time"]
 
@@ -85,6 +87,20 @@ def defender_poses_cdr(world: World, stamp_ns: int) -> bytes:
         poses=_poses(world.defender_pos, world.defender_vel, t),
     )
     return bytes(t.store.serialize_cdr(msg, "geometry_msgs/msg/PoseArray"))
+
+
+def path_cdr(points: np.ndarray, stamp_ns: int) -> bytes:
+    """nav_msgs/Path through ``points`` (T, 2) (orientation = the heading to the next point), as CDR bytes
+    with the encapsulation header; every pose carries the path's stamp."""
+    t = _ROSBAGS
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    stamp = t.Header(stamp=t.Time(sec=sec, nanosec=nanosec), frame_id=FRAME_ID)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    heading = np.zeros_like(points)
+    heading[:-1] = np.diff(points, axis=0)
+    heading[-1:] = heading[-2:-1] if len(points) > 1 else 0.0
+    poses = [t.PoseStamped(header=stamp, pose=pose) for pose in _poses(points, heading, t)]
+    return bytes(t.store.serialize_cdr(t.Path(header=stamp, poses=poses), "nav_msgs/msg/Path"))
 
 
 def attacker_pose(world: World, stamp_ns: int) -> Any:

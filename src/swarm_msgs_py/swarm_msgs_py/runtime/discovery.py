@@ -9,6 +9,7 @@ no peers beside the participants of this process. ``SYSTEM_DEFAULT`` leaves ever
 
 from __future__ import annotations
 
+import ipaddress
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -70,3 +71,13 @@ def discovery_from_env(env: Mapping[str, str] | None = None) -> DiscoveryConfig:
         )
     peers = tuple(p.strip() for p in env.get("ROS_STATIC_PEERS", "").split(";") if p.strip())
     return DiscoveryConfig(domain_id, discovery_range, peers)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` (an address or ``localhost``) is on the loopback interface."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
