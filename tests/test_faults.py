@@ -1,5 +1,6 @@
 """Faults in running episodes, as real processes on DDS: a hostile peer publishing malformed and out-of-episode
-messages of every type the nodes take in, and a node killed with SIGKILL, with and without ``--respawn``."""
+messages of every type the nodes take in, a node killed with SIGKILL, with and without ``--respawn``, and a
+live view killed with SIGKILL (reported; the episode goes on and succeeds)."""
 
 from __future__ import annotations
 
@@ -91,4 +92,23 @@ def test_a_planner_killed_with_sigkill(context, node_env, domain_id, tmp_path, r
     else:  # without commands the attacker coasts: the episode still ends, and fails
         assert proc.returncode == 1 and len(commands) - before <= 2
         assert "node 'planner' was killed by SIGKILL and was not respawned; the episode ended:" in err
+    assert swarm_processes(domain_id) == []
+
+
+def test_a_live_view_killed_with_sigkill_is_reported_and_the_episode_goes_on(context, node_env, domain_id, tmp_path):
+    proc = launch(
+        ["--planner", "naive", "--scenario", "easy", "--defenders", "20", "--rate-hz", "120", "--live"]
+        + ["--live-port", "0", "--time-limit-s", "30", "--domain-id", str(domain_id), "--log-dir", str(tmp_path)],
+        node_env,
+    )
+    commands = []
+    node = Node("watcher", context=context)
+    node.create_subscription(AccelStamped, "/attacker/cmd_accel", commands.append, QOS_RELIABLE_LATEST)
+    assert spin_until(context, lambda: len(commands) > 30, timeout=120)  # the episode is running
+    (view,) = swarm_processes(domain_id, b"swarm_infiltration.live")
+    os.kill(view, signal.SIGKILL)
+    out, err = proc.communicate(timeout=180)
+    summary = json.loads(out)
+    assert proc.returncode == 0 and summary["outcome"] in ("reached", "captured", "timeout")
+    assert summary["node_failures"] == [] and "node 'live' was killed by SIGKILL; the episode goes on" in err
     assert swarm_processes(domain_id) == []

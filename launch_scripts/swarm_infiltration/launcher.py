@@ -13,6 +13,8 @@ reported with the node's name, status or signal, and log tail; with ``respawn`` 
 are started again (as launch_ros's ``respawn=True``, at most :data:`MAX_RESPAWNS` times each; the summary
 counts the restarts), and without it the episode goes on to its outcome, then fails
 (:class:`EpisodeFailedError`, carrying the summary): that outcome was not reached by the graph as configured.
+The live view (``live_host``, :mod:`swarm_infiltration.live`) only shows the episode: its death is reported
+and fails nothing. With ``progress``, a status line on the terminal (:mod:`swarm_infiltration.progress`).
 """
 
 from __future__ import annotations
