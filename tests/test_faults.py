@@ -30,6 +30,17 @@ def launch(args: list[str], env: dict[str, str]) -> subprocess.Popen:
     )
 
 
+def deciding(context, args: list[str], env: dict[str, str]) -> tuple[subprocess.Popen, list]:
+    """A naive episode on easy (20 defenders, 120 Hz) started with ``args``, once its planner is deciding;
+    the commands seen so far and from now on."""
+    proc = launch(["--planner", "naive", "--scenario", "easy", "--defenders", "20", "--rate-hz", "120", *args], env)
+    commands: list = []
+    node = Node("watcher", context=context)
+    node.create_subscription(AccelStamped, "/attacker/cmd_accel", commands.append, QOS_RELIABLE_LATEST)
+    assert spin_until(context, lambda: len(commands) > 30, timeout=120)
+    return proc, commands
+
+
 def test_a_hostile_peer_on_the_domain_is_dropped_and_counted_and_the_episode_ends(context, node_env, domain_id):
     proc = launch(
         ["--planner", "dss1_cem", "--scenario", "easy", "--defenders", "20", "--rate-hz", "120"]
@@ -67,16 +78,8 @@ def test_a_hostile_peer_on_the_domain_is_dropped_and_counted_and_the_episode_end
 
 @pytest.mark.parametrize("respawn", [True, False], ids=["respawn", "no respawn"])
 def test_a_planner_killed_with_sigkill(context, node_env, domain_id, tmp_path, respawn):
-    proc = launch(
-        ["--planner", "naive", "--scenario", "easy", "--defenders", "20", "--rate-hz", "120"]
-        + ["--time-limit-s", "60", "--domain-id", str(domain_id), "--log-dir", str(tmp_path)]
-        + (["--respawn"] if respawn else []),
-        node_env,
-    )
-    commands = []
-    node = Node("watcher", context=context)
-    node.create_subscription(AccelStamped, "/attacker/cmd_accel", commands.append, QOS_RELIABLE_LATEST)
-    assert spin_until(context, lambda: len(commands) > 30, timeout=120)  # the planner is deciding
+    args = ["--time-limit-s", "60", "--domain-id", str(domain_id), "--log-dir", str(tmp_path)]
+    proc, commands = deciding(context, args + (["--respawn"] if respawn else []), node_env)
     (planner,) = swarm_processes(domain_id, b"attacker_planner.planner_node")
     os.kill(planner, signal.SIGKILL)
     before = len(commands)
@@ -96,15 +99,8 @@ def test_a_planner_killed_with_sigkill(context, node_env, domain_id, tmp_path, r
 
 
 def test_a_live_view_killed_with_sigkill_is_reported_and_the_episode_goes_on(context, node_env, domain_id, tmp_path):
-    proc = launch(
-        ["--planner", "naive", "--scenario", "easy", "--defenders", "20", "--rate-hz", "120", "--live"]
-        + ["--live-port", "0", "--time-limit-s", "30", "--domain-id", str(domain_id), "--log-dir", str(tmp_path)],
-        node_env,
-    )
-    commands = []
-    node = Node("watcher", context=context)
-    node.create_subscription(AccelStamped, "/attacker/cmd_accel", commands.append, QOS_RELIABLE_LATEST)
-    assert spin_until(context, lambda: len(commands) > 30, timeout=120)  # the episode is running
+    args = ["--live", "--live-port", "0", "--time-limit-s", "30", "--domain-id", str(domain_id)]
+    proc, _ = deciding(context, args + ["--log-dir", str(tmp_path)], node_env)
     (view,) = swarm_processes(domain_id, b"swarm_infiltration.live")
     os.kill(view, signal.SIGKILL)
     out, err = proc.communicate(timeout=180)

@@ -53,6 +53,7 @@ def test_the_scene_draws_every_input_it_has():
             "learned": ["separation_radius"],
             "iteration": 12,
         },
+        waypoints_kind="inferred",
     )
     entities = {e.id: e for e in decoded(scene_update(inputs)).entities}
     assert set(entities) == {
@@ -60,7 +61,7 @@ def test_the_scene_draws_every_input_it_has():
     }  # fmt: skip
     assert len(entities["defenders"].spheres) == 5
     assert len(entities["has_ellipses"].lines) == 4  # observed, then 1, 5 and 13 s ahead
-    assert entities["dss_estimate"].texts[0].text == "DSS it 12: separation 41.5"
+    assert entities["dss_estimate"].texts[0].text == "DSS it 12 (inferred waypoints): separation 41.5"
     assert [c.size.x for c in entities["dss_estimate"].cubes] == [6.0, 12.0]  # the current waypoint larger
     assert entities["status"].texts[0].text == "running tick 1200"
     assert all(e.frame_id == "world" for e in entities.values())

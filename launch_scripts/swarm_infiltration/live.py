@@ -83,6 +83,9 @@ class LiveView(Node):
             self.create_subscription(
                 message_type(topic.type), topic.name, self._forward(topic.name, channel), qos, raw=True
             )
+        self.create_subscription(
+            DiagnosticArray, "/diagnostics", self.on_diagnostics, QOS_DEFAULT.with_depth(VIEW_DEPTH)
+        )
         self.scene = SceneUpdateChannel(SCENE_TOPIC)
         self.scenes = 0
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
@@ -125,6 +128,14 @@ class LiveView(Node):
                 read(msg)
             except MalformedMessageError:
                 self.skipped[topic] += 1
+
+    def on_diagnostics(self, msg: Any) -> None:
+        """Which waypoints the DSS estimate holds: the model's diagnostics say whether it inferred them."""
+        for status in msg.status:
+            if status.hardware_id == "swarm_model":
+                inferred = {kv.key: kv.value for kv in status.values}.get("waypoints_inferred")
+                if inferred is not None:
+                    self.inputs.waypoints_kind = "W~" if inferred in ("0", "") else "inferred"
 
     def _read_markers(self, msg: Any) -> None:
         for marker in msg.markers:

@@ -1,7 +1,8 @@
 """The episode as a Foxglove 3D scene (``foxglove.SceneUpdate``), one update from the newest message of each
 topic: defenders, the attacker with its capture circle and planned path (the chosen rollout), the target, the
 true waypoints (from the simulator's markers), the HAS ellipse observed now and forecast 1, 5 and 13 s ahead
-(paper 3.1), and the DSS estimate: its waypoints, current waypoint and learned parameters (paper 3.2).
+(paper 3.1), and the DSS estimate: its waypoints (the inferred ones once the model has them, W~ before; the
+label says which, from the model's diagnostics), current waypoint and learned parameters (paper 3.2).
 
 Pure: it takes decoded messages and returns the update; :mod:`swarm_infiltration.live` serves it. Pixels are
 the scene's metres in frame "world" (y down, as the paper's canvas: the layout's camera looks from -z).
@@ -57,6 +58,8 @@ class SceneInputs:
     plan: np.ndarray | None = None
     ellipses: dict[str, Any] | None = None
     estimate: dict[str, Any] | None = None
+    waypoints_kind: str = ""
+    """Which waypoints the estimate holds: "inferred", "W~" (paper 3.2.2) or "" (not known)."""
 
 
 def _color(rgba: tuple[float, float, float, float]) -> Color:
@@ -147,7 +150,7 @@ def scene_update(inputs: SceneInputs) -> SceneUpdate:
     if inputs.ellipses is not None:
         entities.append(_entity(stamp, "has_ellipses", lines=_ellipse_lines(inputs.ellipses)))
     if inputs.estimate is not None:
-        entities.append(_estimate_entity(stamp, inputs.estimate))
+        entities.append(_estimate_entity(stamp, inputs.estimate, inputs.waypoints_kind))
     return SceneUpdate(entities=entities)
 
 
@@ -163,8 +166,9 @@ def _ellipse_lines(model: dict[str, Any]) -> list[LinePrimitive]:
     return lines
 
 
-def _estimate_entity(stamp: Timestamp, estimate: dict[str, Any]) -> SceneEntity:
-    """The DSS estimate: its cyclic waypoints (the current one larger) and its learned parameters."""
+def _estimate_entity(stamp: Timestamp, estimate: dict[str, Any], kind: str) -> SceneEntity:
+    """The DSS estimate: its cyclic waypoints (the current one larger; ``kind``: inferred or W~) and its
+    learned parameters."""
     wps = np.asarray(estimate["waypoints"]).reshape(-1, 2)
     current = estimate["current"]
     cubes = [
@@ -178,6 +182,7 @@ def _estimate_entity(stamp: Timestamp, estimate: dict[str, Any]) -> SceneEntity:
     ]
     params = estimate["params"]
     text = " ".join(f"{name.replace('_radius', '')} {getattr(params, name):.1f}" for name in estimate["learned"])
-    texts = [_label(*wps[0], f"DSS it {estimate['iteration']}: {text}", PURPLE)] if len(wps) else []
+    which = f" ({kind} waypoints)" if kind else ""
+    texts = [_label(*wps[0], f"DSS it {estimate['iteration']}{which}: {text}", PURPLE)] if len(wps) else []
     lines = [_line(wps, PURPLE, loop=True)] if len(wps) > 1 else []
     return _entity(stamp, "dss_estimate", cubes=cubes, lines=lines, texts=texts)
