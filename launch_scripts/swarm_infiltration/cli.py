@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 from attacker_planner.episode_graph import DEFAULT_PLANNER, PLANNERS
-from swarm_infiltration import animate, plots, recording, scenarios, trace
+from swarm_infiltration import animate, plots, recording, rl_agents, scenarios, trace
 from swarm_infiltration import sweep as sweeping
 from swarm_infiltration.launcher import Episode, EpisodeConfig, EpisodeFailedError, EpisodeInterruptedError
 from swarm_infiltration.live import live_warning
@@ -139,6 +139,7 @@ def parser() -> argparse.ArgumentParser:
     plot.add_argument("folder", type=Path)
     scenarios.add_parser(sub)
     animate.add_parser(sub)
+    rl_agents.add_parser(sub, _positive)
     return top
 
 
@@ -284,6 +285,7 @@ def main(argv: list[str] | None = None) -> int:
         "plot": plots.plot_command,
         "scenario": scenarios.scenario_command,
         "render": animate.render_command,
+        "rl": rl_agents.rl_command,
     }
     return commands[args.command](args)
 

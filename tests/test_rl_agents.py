@@ -1,0 +1,72 @@
+"""The RL baselines (issue 19) through ``swarm-infiltration rl``: a tiny training run of each agent completes
+and writes its model, game log, checkpoints and TensorBoard log, and ``evaluate`` plays the saved model.
+These are runs that finish, not results. They need the ``rl`` extra and skip without it."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("stable_baselines3", reason="the rl extra is not installed (pip install '.[rl]')")
+pytest.importorskip("tensorboard", reason="the rl extra is not installed (pip install '.[rl]')")
+
+pytestmark = pytest.mark.slow
+CLI = str(Path(sys.executable).parent / "swarm-infiltration")
+TINY = ["--scenario", "easy", "--defenders", "10", "--time-limit-s", "10"]
+
+
+@pytest.mark.parametrize(("agent", "steps"), [("dqn1", 1500), ("duelling", 1500), ("ppo", 2048)])
+def test_a_tiny_training_run_completes_and_its_model_plays(agent, steps, tmp_path):
+    out = tmp_path / agent
+    train = [CLI, "rl", "train", "--agent", agent, *TINY, "--games", "5", "--steps", str(steps), "--out", str(out)]
+    proc = subprocess.run([*train, "--checkpoint-every", "500"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads(proc.stdout)
+    assert summary["games"] == 5 and summary["reached"] + summary["captured"] + summary["timeout"] == 5
+    assert summary == json.loads((out / "summary.json").read_text())
+    rows = list(csv.DictReader((out / "games.csv").open()))
+    assert [int(r["game"]) for r in rows] == [1, 2, 3, 4, 5]
+    assert all(r["outcome"] in ("reached", "captured", "timeout") and 0 < int(r["steps"]) <= 150 for r in rows)
+    assert (out / "model.zip").is_file() and list((out / "checkpoints").glob(f"{agent}_*_steps.zip"))
+    assert list((out / "tb").rglob("events.out.tfevents.*"))
+    play = [CLI, "rl", "evaluate", "--agent", agent, *TINY, "--games", "2", "--model", str(out / "model.zip")]
+    proc = subprocess.run(play, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout)
+    assert result["games"] == 2 and result["reached"] + result["captured"] + result["timeout"] == 2
+
+
+def test_the_duelling_q_network_is_value_plus_centred_advantage():
+    import torch as th
+    from stable_baselines3 import DQN
+
+    from swarm_infiltration.rl_agents import duelling_policy
+    from swarm_infiltration.rl_env import SwarmInfiltrationEnv
+
+    model = DQN(duelling_policy(), SwarmInfiltrationEnv(defenders=5), buffer_size=100, learning_starts=10)
+    q_net = model.policy.q_net
+    obs = th.as_tensor(SwarmInfiltrationEnv(defenders=5).reset(seed=0)[0][None])
+    with th.no_grad():
+        features = q_net.extract_features(obs, q_net.features_extractor)
+        value, advantage = q_net.value(features), q_net.advantage(features)
+        q = q_net(obs)
+    assert q.shape == (1, 10)
+    th.testing.assert_close(q, value + advantage - advantage.mean(dim=1, keepdim=True))
+
+
+def test_rl_usage_errors_exit_2(tmp_path):
+    proc = subprocess.run(
+        [CLI, "rl", "train", "--agent", "dqn9", "--out", str(tmp_path)], capture_output=True, text=True
+    )
+    assert proc.returncode == 2 and "invalid choice: 'dqn9'" in proc.stderr
+    proc = subprocess.run(
+        [CLI, "rl", "evaluate", "--agent", "dqn1", "--model", str(tmp_path / "none.zip")],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2 and "no such file" in proc.stderr
