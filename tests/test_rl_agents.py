@@ -15,6 +15,8 @@ import pytest
 pytest.importorskip("stable_baselines3", reason="the rl extra is not installed (pip install '.[rl]')")
 pytest.importorskip("tensorboard", reason="the rl extra is not installed (pip install '.[rl]')")
 
+from swarm_infiltration.rl_env import OUTCOMES
+
 pytestmark = pytest.mark.slow
 CLI = str(Path(sys.executable).parent / "swarm-infiltration")
 TINY = ["--scenario", "easy", "--defenders", "10", "--time-limit-s", "10"]
@@ -27,10 +29,11 @@ def test_a_tiny_training_run_completes_and_its_model_plays(agent, steps, tmp_pat
     proc = subprocess.run([*train, "--checkpoint-every", "500"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads(proc.stdout)
-    assert summary["games"] == 5 and summary["reached"] + summary["captured"] + summary["timeout"] == 5
+    games = summary["games"]  # PPO's 8 games at once can end in the same step: then more than asked
+    assert (games == 5 or (agent == "ppo" and 5 <= games <= 12)) and sum(summary[k] for k in OUTCOMES) == games
     assert summary == json.loads((out / "summary.json").read_text())
     rows = list(csv.DictReader((out / "games.csv").open()))
-    assert [int(r["game"]) for r in rows] == [1, 2, 3, 4, 5]
+    assert [int(r["game"]) for r in rows] == list(range(1, games + 1))
     assert all(r["outcome"] in ("reached", "captured", "timeout") and 0 < int(r["steps"]) <= 150 for r in rows)
     assert (out / "model.zip").is_file() and list((out / "checkpoints").glob(f"{agent}_*_steps.zip"))
     assert list((out / "tb").rglob("events.out.tfevents.*"))

@@ -5,7 +5,8 @@ Agents: ``dqn1`` (DQN with the Atari CNN of the original DQN on 4 stacked 84x84 
 ``dqn2`` (the same with 1/d shaping), ``duelling`` (DQN-2 with a duelling Q-network: V(s) + A(s, a) - mean A,
 on the same CNN), as the paper trained them: ε from 1.0 to 0.1 over the first 5000 steps, γ = 0.99; and
 ``ppo`` (PPO on the vector observations with DQN-2's rewards, 8 games at once).
-The budget is games (``--games``) or environment steps (``--steps``), whichever ends first. ``--out DIR``
+The budget is games (``--games``; PPO's games can end in the same step, and then a few more
+are played) or environment steps (``--steps``), whichever ends first. ``--out DIR``
 gets checkpoints (``checkpoints/``), the final model (``model.zip``), one line per finished game
 (``games.csv``: game, outcome, steps, reward) and a TensorBoard log (``tb/``); a tqdm bar counts games and
 outcomes. ``evaluate`` plays ``--games`` games with a saved model (greedy) and prints the outcomes.
