@@ -6,7 +6,7 @@ Agents: ``dqn1`` (DQN with the Atari CNN of the original DQN on 4 stacked 84x84 
 on the same CNN), as the paper trained them: ε from 1.0 to 0.1 over the first 5000 steps, γ = 0.99; and
 ``ppo`` (PPO on the vector observations with DQN-2's rewards, 8 games at once).
 The budget is games (``--games``; PPO's games can end in the same step, and then a few more
-are played) or environment steps (``--steps``), whichever ends first. ``--out DIR``
+are played), environment steps (``--steps``) or wall time (``--wall-s``), whichever ends first. ``--out DIR``
 gets checkpoints (``checkpoints/``), the final model (``model.zip``), one line per finished game
 (``games.csv``: game, outcome, steps, reward) and a TensorBoard log (``tb/``); a tqdm bar counts games and
 outcomes. ``evaluate`` plays ``--games`` games with a saved model (greedy) and prints the outcomes.
@@ -19,7 +19,9 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import sys
+import time
 from collections import Counter
 from functools import partial
 from pathlib import Path
@@ -110,9 +112,9 @@ def environment(agent: str, scenario: str, defenders: int, time_limit_s: float) 
     return DummyVecEnv([partial(SwarmInfiltrationEnv, observation="pixels", reward=reward, **options)])
 
 
-def game_log(path: Path, games: int, bar: Any) -> Any:
+def game_log(path: Path, games: int, wall_s: float, bar: Any) -> Any:
     """An SB3 callback that writes each finished game to ``path`` (CSV), counts outcomes on ``bar`` and stops
-    the training after ``games`` games."""
+    the training after ``games`` games or ``wall_s`` seconds."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class GameLog(BaseCallback):
@@ -122,6 +124,7 @@ def game_log(path: Path, games: int, bar: Any) -> Any:
             self.writer.writerow(["game", "outcome", "steps", "reward", "total_steps"])
             n = self.training_env.num_envs
             self.lengths, self.returns, self.outcomes = np.zeros(n, int), np.zeros(n), Counter()
+            self.deadline = time.monotonic() + wall_s
 
         def _on_step(self) -> bool:
             self.lengths += 1
@@ -140,7 +143,7 @@ def game_log(path: Path, games: int, bar: Any) -> Any:
                 self.lengths[b], self.returns[b] = 0, 0.0
                 bar.update(1)
                 bar.set_postfix_str(", ".join(f"{k} {self.outcomes[k]}" for k in OUTCOMES))
-            return sum(self.outcomes.values()) < games
+            return sum(self.outcomes.values()) < games and time.monotonic() < self.deadline
 
         def _on_training_end(self) -> None:
             self.file.close()
@@ -153,17 +156,19 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from tqdm import tqdm
 
+    started = time.monotonic()
     args.out.mkdir(parents=True, exist_ok=True)
     env = environment(args.agent, args.scenario, args.defenders, args.time_limit_s)
     model = make_model(args.agent, env, args.seed, args.steps, str(args.out / "tb"), args.buffer_size)
     with tqdm(total=args.games, unit="game", desc=args.agent, file=sys.stderr, disable=None) as bar:
-        log = game_log(args.out / "games.csv", args.games, bar)
+        log = game_log(args.out / "games.csv", args.games, args.wall_s, bar)
         every = max(1, args.checkpoint_every // env.num_envs)
         checkpoints = CheckpointCallback(every, str(args.out / "checkpoints"), name_prefix=args.agent)
         model.learn(args.steps, callback=CallbackList([log, checkpoints]), tb_log_name=args.agent)
     model.save(args.out / "model.zip")
     summary = {
         "agent": args.agent,
+        "wall_s": round(time.monotonic() - started, 1),
         "scenario": args.scenario,
         "defenders": args.defenders,
         "time_limit_s": args.time_limit_s,
@@ -208,6 +213,7 @@ def add_parser(sub: Any, positive: Any) -> None:
         cmd.add_argument("--time-limit-s", type=positive(float), default=600.0, help="sim time of a game (600)")
     train_cmd = actions.choices["train"]
     train_cmd.add_argument("--steps", type=positive(int), default=10_000_000, help="step budget (10 000 000)")
+    train_cmd.add_argument("--wall-s", type=positive(float), default=math.inf, help="wall-time budget (none)")
     train_cmd.add_argument("--out", type=Path, required=True, help="folder for the model, logs and checkpoints")
     train_cmd.add_argument("--buffer-size", type=positive(int), default=50_000, help="DQN replay buffer (50 000)")
     train_cmd.add_argument("--checkpoint-every", type=positive(int), default=50_000, help="steps (50 000)")
