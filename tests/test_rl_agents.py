@@ -42,6 +42,8 @@ def test_a_tiny_training_run_completes_and_its_model_plays(agent, steps, tmp_pat
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout)
     assert result["games"] == 2 and result["reached"] + result["captured"] + result["timeout"] == 2
+    table = subprocess.run([CLI, "rl", "table", str(out)], capture_output=True, text=True, timeout=60)
+    assert table.returncode == 0 and f"| {agent} | easy | 10 | {games} | {summary['steps']} |" in table.stdout
 
 
 def test_the_duelling_q_network_is_value_plus_centred_advantage():
@@ -73,3 +75,5 @@ def test_rl_usage_errors_exit_2(tmp_path):
         text=True,
     )
     assert proc.returncode == 2 and "no such file" in proc.stderr
+    proc = subprocess.run([CLI, "rl", "table", str(tmp_path)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "holds no summary.json" in proc.stderr

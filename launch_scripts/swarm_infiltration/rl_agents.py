@@ -200,6 +200,29 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
     return {"agent": args.agent, "games": args.games, **{k: outcomes[k] for k in OUTCOMES}}
 
 
+def results_table(folders: list[Path]) -> str:
+    """A Markdown table of trainings (``train --out`` folders): games, steps, wall time and outcomes over all
+    games and over the last 100."""
+    lines = [
+        "| agent | scenario | defenders | games | steps | wall time | all: reached / captured / timeout "
+        "| last 100: reached / captured / timeout |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for folder in folders:
+        summary = json.loads((folder / "summary.json").read_text())
+        rows = list(csv.DictReader((folder / "games.csv").open()))
+
+        def counts(games: list[dict[str, str]]) -> str:
+            c = Counter(g["outcome"] for g in games)
+            return " / ".join(f"{c[k]} ({100 * c[k] / max(1, len(games)):.0f} %)" for k in OUTCOMES)
+
+        lines.append(
+            f"| {summary['agent']} | {summary['scenario']} | {summary['defenders']} | {len(rows)} | "
+            f"{summary['steps']} | {summary['wall_s'] / 60:.0f} min | {counts(rows)} | {counts(rows[-100:])} |"
+        )
+    return "\n".join(lines)
+
+
 def add_parser(sub: Any, positive: Any) -> None:
     rl = sub.add_parser("rl", help="the paper's DQN baselines and PPO on the Gymnasium environment (paper 4.2.3)")
     actions = rl.add_subparsers(dest="rl_command", required=True)
@@ -218,9 +241,18 @@ def add_parser(sub: Any, positive: Any) -> None:
     train_cmd.add_argument("--buffer-size", type=positive(int), default=50_000, help="DQN replay buffer (50 000)")
     train_cmd.add_argument("--checkpoint-every", type=positive(int), default=50_000, help="steps (50 000)")
     actions.choices["evaluate"].add_argument("--model", type=Path, required=True, help="model.zip of a training")
+    table = actions.add_parser("table", help="a Markdown table of trainings")
+    table.add_argument("folders", type=Path, nargs="+", help="train --out folders")
 
 
 def rl_command(args: argparse.Namespace) -> int:
+    if args.rl_command == "table":
+        missing = [str(f) for f in args.folders if not (f / "summary.json").is_file()]
+        if missing:
+            print(f"swarm-infiltration rl: error: {missing[0]!r} holds no summary.json of a training", file=sys.stderr)
+            return 2
+        print(results_table(args.folders))
+        return 0
     try:
         load_scenario(args.scenario)
     except ScenarioError as exc:
