@@ -27,7 +27,8 @@ from swarm_infiltration.recording import Recording, RecordingError, read_recordi
 from swarm_infiltration.scene import ellipse_outline
 from swarm_msgs_py.convert import stamp_ns, unpack_ellipse_forecast
 from swarm_sim.admission import MAX_FORECAST_TICKS
-from swarm_sim.scenario import TICKS_PER_SECOND, scenario_from_dict
+from swarm_sim.scenario import TICKS_PER_SECOND, scenario_from_dict, stamp_tick
+from swarm_sim.views import path_points
 
 BACKGROUND = (250, 250, 247)
 DEFENDER = (40, 150, 60)
@@ -65,12 +66,9 @@ class Track:
 
 
 def _plan_track(rec: Recording) -> Track:
-    points = []
-    for _, msg in rec.decoded("/attacker/plan"):
-        path = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses], dtype=np.float64)
-        if len(path) > 1 and np.all(np.isfinite(path)):
-            points.append((round(stamp_ns(msg.header) * TICKS_PER_SECOND / 1e9), path))
-    return Track.of(points)
+    """The recorded plans by the tick of their stamp (malformed ones skipped and counted by ``rec``)."""
+    plans = rec.read("/attacker/plan", lambda msg: (stamp_tick(stamp_ns(msg.header)), path_points(msg)))
+    return Track.of([plan for _, plan in plans if len(plan[1]) > 1])
 
 
 class Animation:

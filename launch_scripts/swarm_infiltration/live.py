@@ -38,6 +38,7 @@ from swarm_msgs_py.runtime import (
 from swarm_msgs_py.runtime.discovery import is_loopback
 from swarm_msgs_py.topics import BY_NAME, TOPICS
 from swarm_sim.admission import MAX_DEFENDERS, MAX_FORECAST_TICKS
+from swarm_sim.views import path_points
 
 PARAMETERS = (
     ParameterSpec("host", "127.0.0.1", ParameterDescriptor("address the WebSocket server listens on")),
@@ -116,7 +117,7 @@ class LiveView(Node):
             "/swarm/state": lambda m: setattr(self.inputs, "world", unpack_world_state(m, MAX_DEFENDERS)),
             "/episode/status": lambda m: setattr(self.inputs, "phase", PHASES.get(m.phase, "")),
             "/visualization/markers": self._read_markers,
-            "/attacker/plan": lambda m: setattr(self.inputs, "plan", _plan_points(m)),
+            "/attacker/plan": lambda m: setattr(self.inputs, "plan", path_points(m)),
             "/swarm_model/ellipses": self._read_ellipses,
             "/swarm_model/estimate": self._read_estimate,
         }
@@ -168,13 +169,6 @@ class LiveView(Node):
     def destroy_node(self) -> None:
         self.server.stop()
         super().destroy_node()
-
-
-def _plan_points(msg: Any) -> np.ndarray:
-    points = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
-    if not np.all(np.isfinite(points)):
-        raise MalformedMessageError("plan holds NaN or inf", "non_finite")
-    return points
 
 
 def main(args: list[str] | None = None) -> int:

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_msgs_py.convert import FRAME_ID, WorldArrays, header, pack_world_state
+from swarm_msgs_py.convert import FRAME_ID, MalformedMessageError, WorldArrays, header, pack_world_state
 from swarm_msgs_py.definitions import typestore
 from swarm_msgs_py.runtime import message_type
 from swarm_sim.scenario import Scenario
@@ -101,6 +101,15 @@ def path_cdr(points: np.ndarray, stamp_ns: int) -> bytes:
     heading[-1:] = heading[-2:-1] if len(points) > 1 else 0.0
     poses = [t.PoseStamped(header=stamp, pose=pose) for pose in _poses(points, heading, t)]
     return bytes(t.store.serialize_cdr(t.Path(header=stamp, poses=poses), "nav_msgs/msg/Path"))
+
+
+def path_points(msg: Any) -> np.ndarray:
+    """The (T, 2) points of a nav_msgs/Path (as :func:`path_cdr` writes it); one that holds NaN or inf is
+    malformed."""
+    points = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
+    if not np.all(np.isfinite(points)):
+        raise MalformedMessageError("the path holds NaN or inf", "non_finite")
+    return points
 
 
 def attacker_pose(world: World, stamp_ns: int) -> Any:
