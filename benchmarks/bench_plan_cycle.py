@@ -25,6 +25,7 @@ from attacker_planner.montecarlo import MonteCarloPlanner, score
 from attacker_planner.sequence import SequencePlanner
 from attacker_planner.sequence_models import DSSSequence, HASSequence
 from attacker_planner.swarm_forecast import SwarmForecast
+from swarm_models.has.ellipse import chi2_scale
 from swarm_models.has.forecast import EllipseForecaster
 from swarm_msgs_py.convert import WorldArrays
 from swarm_sim.reference import tick_reference
@@ -139,7 +140,7 @@ def measure_sequence(scenario, n: int, budget_ms: float, cycles: int = 60) -> di
     out = {}
     for name in ("HAS", "DSS"):
         planner = SequencePlanner(np.random.default_rng(0), budget_s=budget_ms / 1e3)
-        sequence = DSSSequence(planner) if name == "DSS" else HASSequence(planner)
+        sequence = DSSSequence(planner) if name == "DSS" else HASSequence(planner, chi2_scale(0.999955))
         times, candidates = [], []
         for k in range(cycles):
             tick = world.tick + k

@@ -8,17 +8,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from attacker_planner.audit import ForecastAudit, defender_error
+from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error
 from attacker_planner.clearance import clearance, swarm_grids
 from attacker_planner.montecarlo import MonteCarloPlanner
-from attacker_planner.plan_cost import carried_forecast, carry, extrapolate, time_to_go
+from attacker_planner.plan_cost import time_to_go
 from attacker_planner.sequence import SequencePlanner
 from attacker_planner.sequence_models import DSSSequence, HASSequence, interaction_forecast
 from attacker_planner.swarm_forecast import SwarmForecast
 from attacker_planner.tracking import segment_ends, track_commands
 from swarm_msgs_py.convert import WorldArrays
 from swarm_sim.scenario import load_scenario
-from swarm_models.has.ellipse import fit_ellipse
 from swarm_sim.world import Outcome, World, reset, simulate_swarm, step
 
 TARGET = np.array([550.0, 500.0])
@@ -84,6 +83,10 @@ def test_audit_measures_the_error_by_lag_and_interpolates_a_growing_margin():
     assert audit.error_[10] == pytest.approx(1.0) and audit.error_[30] == pytest.approx(3.0)
     margin = audit.margin(40)
     assert margin[9] == pytest.approx(1.0) and margin[19] == pytest.approx(2.0) and np.all(np.diff(margin) >= 0)
+    # HAS: how far observed defenders lie outside the forecast ellipse
+    assert ellipse_error(
+        np.array([0.0, 0.0, 10.0, 5.0, 0.0]), np.array([[15.0, 0.0], [0.0, 2.0]]), 1.0
+    ) == pytest.approx(5.0)
 
 
 def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better():
@@ -115,42 +118,6 @@ def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better(
     # with the true parameters it is the world itself
     exact = interaction_forecast(*args, scenario.boids.as_array(), attacker_pos, attacker_vel, accels)
     np.testing.assert_allclose(exact[:, 0], truth, atol=1e-9)
-
-
-def test_carry_applies_the_ellipses_motion_to_each_defender():
-    defenders = np.array([[110.0, 50.0], [90.0, 50.0], [100.0, 55.0], [100.0, 45.0]])  # centre (100, 50)
-    now = [100.0, 50.0, 20.0, 10.0, 0.0]
-    ellipses = np.array([now, [130.0, 50.0, 20.0, 10.0, 0.0], [100.0, 50.0, 40.0, 10.0, np.pi / 2]])
-    carried = carry(defenders, ellipses)
-    np.testing.assert_allclose(carried[0], defenders + [30.0, 0.0])  # the centre moved
-    # turned by 90 degrees and twice as long along the major axis
-    np.testing.assert_allclose(carried[1], [[100.0, 70.0], [100.0, 30.0], [95.0, 50.0], [105.0, 50.0]], atol=1e-9)
-    # a stretch beyond the limit is clipped
-    huge = np.array([now, [100.0, 50.0, 2000.0, 10.0, 0.0]])
-    np.testing.assert_allclose(carry(defenders, huge)[0, 0], [100.0 + 4.0 * 10.0, 50.0])
-
-
-def test_the_carried_forecast_predicts_the_swarm_better_than_constant_velocity():
-    """With the swarm's true future ellipses (HAS's forecast at its best), the defenders carried by them stay
-    near the real ones for seconds, where constant velocity drifts off; over the first ticks the two agree."""
-    scenario = load_scenario("medium")
-    world = reset(scenario, 120, np.random.default_rng(3), 0.0)
-    for _ in range(900):
-        world = step(world, np.zeros(2), scenario, 10**9)
-    truth = simulate_swarm(
-        world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, scenario.boids, 240
-    )[:, 0]
-    ellipses = [fit_ellipse(world.defender_pos, 20.0)]
-    for positions in truth:  # HAS's angle series is unwrapped
-        ellipses.append(fit_ellipse(positions, 20.0, ellipses[-1].theta))
-    ellipses = np.array(ellipses)
-    forecast = carried_forecast(world.defender_pos, world.defender_vel, ellipses, 60)
-    straight = extrapolate(world.defender_pos, world.defender_vel, 240)
-    for k in (120, 240):
-        carried_error = defender_error(forecast[k - 1], truth[k - 1])
-        straight_error = defender_error(straight[k - 1], truth[k - 1])
-        assert carried_error < 0.5 * straight_error, (k, carried_error, straight_error)
-    assert defender_error(forecast[4], truth[4]) < 1.0
 
 
 def _gap_scenario():
@@ -222,10 +189,9 @@ def test_a_late_has_forecast_is_shifted_and_counted_not_replaced():
     world = replace(world, tick=500)
     forecast = np.tile([760.0, 500.0, 40.0, 20.0, 0.0], (800, 1))
     forecast[:, 1] += np.arange(800)  # moving down one px per tick
-    sequence = HASSequence(SequencePlanner(np.random.default_rng(0), max_rounds=2))
-    ellipses = sequence.ellipses(500, 300, forecast)  # ticks 500 .. 740; entry i of the forecast is tick 301 + i
-    assert ellipses[0, 1] == forecast[199, 1] and ellipses[1, 1] == forecast[200, 1]
-    assert ellipses[-1, 1] == forecast[439, 1]
+    sequence = HASSequence(SequencePlanner(np.random.default_rng(0), max_rounds=2), c_prime=20.0)
+    ellipses = sequence.ellipses(500, 300, forecast)
+    assert ellipses[0, 1] == forecast[200, 1] and ellipses[-1, 1] == forecast[439, 1]
     sequence.plan(arrays(world, scenario), 300, forecast, 120, None)
     sequence.plan(arrays(replace(world, tick=501), scenario), 450, forecast, 120, None)
     assert sequence.stale_ == 1

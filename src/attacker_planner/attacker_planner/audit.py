@@ -3,10 +3,12 @@ of the sequence planner's clearance term; beyond the paper).
 
 Every ``every`` ticks a snapshot of the forecast the planner used is kept; when the swarm is observed
 ``lag`` ticks after a snapshot, for each lag of ``lags``, the forecast's error at that lag is measured and
-folded into a running estimate (exponential moving average). The error (:func:`defender_error`) is the
-``quantile`` of the distance from each observed defender to the nearest forecast defender, so the forecast
-swarm's members, not their identities, count (DSS: the simulated swarm; HAS: the defenders carried by the
-ellipses).
+folded into a running estimate (exponential moving average). The error is model-specific:
+
+- DSS (:func:`defender_error`): the ``quantile`` of the distance from each observed defender to the nearest
+  forecast defender, so the forecast swarm's members, not their identities, count;
+- HAS (:func:`ellipse_error`): the ``quantile`` of how far observed defenders lie outside the forecast
+  ellipse (0 inside): the coverage HAS's past forecasts achieved, in pixels.
 
 Before any measurement, the estimate is ``prior_per_tick`` px per tick of lookahead.
 """
@@ -29,6 +31,18 @@ def defender_error(forecast: np.ndarray, observed: np.ndarray, quantile: float =
         return 0.0
     distances, _ = cKDTree(forecast).query(observed)
     return float(np.quantile(distances, quantile))
+
+
+def ellipse_error(forecast: np.ndarray, observed: np.ndarray, quantile: float = 0.95) -> float:
+    """Quantile of the radial distance of observed defenders outside a forecast ellipse (xc, yc, a, b, θ)."""
+    if len(observed) == 0:
+        return 0.0
+    xc, yc, a, b, theta = forecast
+    d = observed - (xc, yc)
+    c, s = np.cos(theta), np.sin(theta)
+    rho = np.hypot((d[:, 0] * c + d[:, 1] * s) / a, (-d[:, 0] * s + d[:, 1] * c) / b)
+    outside = np.linalg.norm(d, axis=1) * np.clip(1.0 - 1.0 / np.maximum(rho, 1e-12), 0.0, None)
+    return float(np.quantile(outside, quantile))
 
 
 @dataclass

@@ -6,8 +6,9 @@ DSS: the distance from each rollout position to the nearest simulated defender o
 grid of cells no smaller than ``cap`` (:class:`SwarmGrids`), so a query looks at 3x3 cells, however many
 rollouts and search rounds ask.
 
-HAS: the same, against the observed defenders carried forward by the forecast ellipses
-(:func:`attacker_planner.plan_cost.carried_forecast`).
+HAS: the ellipse gives the swarm's spread, not its members (paper 3.1), so the clearance is replaced by the
+expected number of defenders met: the ellipse is a Gaussian's contour (semi-axes sqrt(c'·λ)/2), and a tick
+at a point of density f sweeps an area 2·r·v past the defenders.
 """
 
 from __future__ import annotations
@@ -122,3 +123,28 @@ def clearance(paths: np.ndarray, grids: SwarmGrids, cap: float) -> np.ndarray:
         grids.cell[:ticks],
         float(cap),
     )
+
+
+def ellipse_encounters(
+    paths: np.ndarray,
+    ellipses: np.ndarray,
+    defenders: int,
+    c_prime: float,
+    capture_radius: float,
+    inflation: np.ndarray,
+) -> np.ndarray:
+    """(H, V) expected defenders met at each tick of each rollout under HAS's ellipse (H, 5: xc, yc, a, b, θ),
+    each semi-axis widened by ``inflation`` (H,) px, the forecast's measured error at that lookahead.
+
+    The ellipse is a contour of the swarm's Gaussian: λ_i = 4·a_i²/c', so density(p) =
+    exp(-c'·ρ²/8) · c' / (8π·a·b) with ρ the ellipse's normalised radius of p; a tick at p sweeps past the
+    defenders an area of 2·r·v (v: a relative speed of 2 px per tick).
+    """
+    e = ellipses[:, None, :]
+    a = e[..., 2] + inflation[:, None]
+    b = e[..., 3] + inflation[:, None]
+    dx, dy = paths[..., 0] - e[..., 0], paths[..., 1] - e[..., 1]
+    c, s = np.cos(e[..., 4]), np.sin(e[..., 4])
+    rho2 = ((dx * c + dy * s) / a) ** 2 + ((-dx * s + dy * c) / b) ** 2
+    density = np.exp(-c_prime * rho2 / 8.0) * c_prime / (8.0 * math.pi * a * b)
+    return defenders * density * (2.0 * capture_radius * 2.0)

@@ -21,6 +21,7 @@ from attacker_planner.naive import flee_accel, naive_accel
 from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.sequence_models import DSSSequence, HASSequence
 from attacker_planner.swarm_forecast import SwarmForecast
+from swarm_models.has.ellipse import chi2_scale
 from swarm_msgs_py.convert import MalformedMessageError, WorldArrays, unpack_ellipse_forecast
 from swarm_sim.admission import MAX_FORECAST_TICKS, MAX_WAYPOINTS, PARAMETER_LIMIT
 from swarm_sim.params import PARAMETER_NAMES, BoidsParams
@@ -73,7 +74,7 @@ class Decider:
         )
         if self.kind == "dss":
             return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])
-        return HASSequence(planner, p["reflex_ticks"])
+        return HASSequence(planner, chi2_scale(p["has_confidence"]), p["reflex_ticks"])
 
     def warm_up(self) -> None:
         """Compile (or load) the rollout kernels before the episode, so that the first plan is not late."""

@@ -18,9 +18,12 @@ from the model:
   vanishing outside it, growing without bound inside.
   Rollouts that come near the swarm can be re-scored on an interaction-aware forecast (the defenders see the
   attacker on that rollout's own path).
-- HAS: the same clearance hazard (:class:`DefenderHazard`) against the observed defenders carried forward by
-  the forecast ellipses (:func:`carried_forecast`): the ellipse alone, one Gaussian for the whole swarm,
-  cannot show a gap between its members, nor the single defender that catches an attacker in one.
+- HAS (:class:`EllipseHazard`): the expected defenders met under the forecast ellipse, widened by its measured
+  error. Over the first ``reflex_ticks`` ticks it hands over from the clearance hazard against the observed
+  defenders, extrapolated at constant velocity (:func:`extrapolate`), with σ that extrapolation's own measured
+  error, to the ellipse: weight 1 - t/reflex_ticks on the defenders the attacker sees, so that a gap among
+  them counts where a few ticks decide, and the ellipse, which cannot show a gap inside the swarm, counts
+  farther ahead.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import log_ndtr
 
-from attacker_planner.clearance import clearance, swarm_grids
+from attacker_planner.clearance import clearance, ellipse_encounters, swarm_grids
 
 TOP_SPEED = 2.2
 """px per tick of an attacker at full speed (two moves of limit(v, 1) + 0.1 per tick)."""
@@ -112,42 +115,35 @@ def extrapolate(defender_pos: np.ndarray, defender_vel: np.ndarray, ticks: int) 
     return defender_pos[None] + 2.0 * steps * defender_vel[None]
 
 
-SCALE_LIMIT = 4.0
-"""At most this factor, either way, by which a carried swarm is stretched along an ellipse axis."""
+@dataclass
+class EllipseHazard:
+    """HAS: expected defenders met under the forecast ellipses (H, 5), widened by the measured error (H,),
+    handing over from the clearance hazard against ``reflex`` (the observed defenders extrapolated,
+    (T, N, 2), σ ``reflex_sigma`` (T,)) over its T ticks (module docstring)."""
 
+    ellipses: np.ndarray
+    inflation: np.ndarray
+    defenders: int
+    c_prime: float
+    capture_radius: float
+    reflex: np.ndarray
+    reflex_sigma: np.ndarray
+    cap: float = 80.0
+    grids_: object = field(init=False, repr=False)
+    last_clearance_: np.ndarray | None = field(init=False, default=None)
 
-def carry(defender_pos: np.ndarray, ellipses: np.ndarray, scale_limit: float = SCALE_LIMIT) -> np.ndarray:
-    """Observed defenders (N, 2) carried by HAS's forecast ellipses (H + 1, 5: xc, yc, a, b, θ; entry 0 the
-    ellipse now, entry t that of t ticks ahead): (H, N, 2).
+    def __post_init__(self) -> None:
+        self.grids_ = swarm_grids(self.reflex, self.cap)
 
-    HAS forecasts the swarm's abstraction, not its members (paper 3.1). Each defender keeps its place inside
-    the abstraction: the affine map that takes ellipse 0 to ellipse t (the centre's shift, the rotation by
-    θ_t - θ_0, each semi-axis scaled by its ratio, clipped to ``scale_limit``) is applied to it about the
-    observed swarm's centre.
-    """
-    now, ahead = ellipses[0], ellipses[1:, None, :]
-    rel = defender_pos - defender_pos.mean(axis=0)
-    c0, s0 = np.cos(now[4]), np.sin(now[4])
-    major = rel[:, 0] * c0 + rel[:, 1] * s0
-    minor = -rel[:, 0] * s0 + rel[:, 1] * c0
-    limits = (1.0 / scale_limit, scale_limit)
-    u = major[None] * np.clip(ahead[..., 2] / max(now[2], 1e-9), *limits)
-    w = minor[None] * np.clip(ahead[..., 3] / max(now[3], 1e-9), *limits)
-    c, s = np.cos(ahead[..., 4]), np.sin(ahead[..., 4])
-    centre = defender_pos.mean(axis=0) + ahead[..., :2] - now[:2]
-    return np.stack([centre[..., 0] + u * c - w * s, centre[..., 1] + u * s + w * c], axis=-1)
-
-
-def carried_forecast(
-    defender_pos: np.ndarray, defender_vel: np.ndarray, ellipses: np.ndarray, reflex_ticks: int
-) -> np.ndarray:
-    """HAS's swarm forecast for the sequence search (H, N, 2): the observed defenders moved on at constant
-    velocity (:func:`extrapolate`) handing over, weight 1 - t/``reflex_ticks``, to the defenders carried by
-    the forecast ellipses (:func:`carry`), which know where the swarm turns but not where each member goes
-    in the next few ticks."""
-    carried = carry(defender_pos, ellipses)
-    near = min(reflex_ticks, len(carried))
-    if near:
-        seen = (1.0 - np.arange(1, near + 1) / reflex_ticks)[:, None, None]
-        carried[:near] = seen * extrapolate(defender_pos, defender_vel, near) + (1.0 - seen) * carried[:near]
-    return carried
+    def __call__(self, paths: np.ndarray) -> np.ndarray:
+        hazard = ellipse_encounters(
+            paths, self.ellipses[: len(paths)], self.defenders, self.c_prime, self.capture_radius, self.inflation
+        )
+        near = min(len(self.reflex), len(paths))
+        if near:
+            c = clearance(paths[:near], self.grids_, self.cap)
+            seen = 1.0 - np.arange(near)[:, None] / len(self.reflex)
+            reflex = clearance_hazard(c, self.capture_radius, self.reflex_sigma)
+            hazard[:near] = seen * reflex + (1.0 - seen) * hazard[:near]
+            self.last_clearance_ = c
+        return hazard

@@ -35,6 +35,7 @@ import numba
 import numpy as np
 
 from attacker_planner.decision import LIVE, NAIVE, Decider, estimate_of, forecast_of
+from swarm_models.has.ellipse import PAPER_CONFIDENCE
 from swarm_msgs_py.convert import (
     AccelStamped,
     EllipseForecast,
@@ -113,10 +114,15 @@ PARAMETERS = (
         "reflex_ticks",
         60,
         ParameterDescriptor(
-            "cem, HAS: ticks over which the forecast hands over from the observed defenders, extrapolated, "
-            "to the defenders carried by the ellipses",
+            "cem, HAS: ticks over which the plan's hazard hands over from the observed defenders, extrapolated, "
+            "to the ellipse",
             from_value=1,
         ),
+    ),
+    ParameterSpec(
+        "has_confidence",
+        PAPER_CONFIDENCE,
+        ParameterDescriptor("cem, HAS: the model's ellipse confidence", from_value=0.5, to_value=0.99999999),
     ),
     ParameterSpec(
         "plan_rate_hz",

@@ -10,9 +10,9 @@ from them (:mod:`attacker_planner.plan_cost`). Pure: the node passes states, mod
   and, for the candidates that come
   near it, the swarm re-simulated from the newest state with the attacker on the candidate's own path (the
   defenders count it as a flock-mate, as the real ones do).
-- :class:`HASSequence`: the observed defenders carried forward by the newest ellipse forecast, shifted to
-  the current tick however old it is (a late forecast is counted, never replaced by naive), for the first
-  ``reflex_ticks`` handing over from their constant-velocity extrapolation, widened by this forecast's
+- :class:`HASSequence`: the newest ellipse forecast, shifted to the current tick however old it is (a late
+  forecast is counted, never replaced by naive), widened by its measured error, and for the first
+  ``reflex_ticks`` the observed defenders moved on at constant velocity, widened by that extrapolation's
   measured error.
 """
 
@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from attacker_planner.audit import ForecastAudit, defender_error
-from attacker_planner.plan_cost import DefenderHazard, carried_forecast
+from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error
+from attacker_planner.plan_cost import DefenderHazard, EllipseHazard, extrapolate
 from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_sim import kernels
@@ -130,28 +130,30 @@ class DSSSequence:
 
 @dataclass
 class HASSequence:
-    """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1): the observed
-    defenders carried forward by the ellipses, the first ``reflex_ticks`` handing over from their
-    constant-velocity extrapolation (:func:`~attacker_planner.plan_cost.carried_forecast`), widened by that
-    forecast's own error, measured on-line (``audit``)."""
+    """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1), with the
+    observed defenders extrapolated for ``reflex_ticks`` where a few ticks decide; both widened by their own
+    error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the extrapolation's)."""
 
     planner: SequencePlanner
+    c_prime: float
     reflex_ticks: int = 60
     audit: ForecastAudit = field(init=False)
+    reflex_audit: ForecastAudit = field(init=False)
     stale_: int = 0
 
     def __post_init__(self) -> None:
-        lags = (5, 10, 20, 30, 45, 60, 90, 120, 240)
-        self.audit = ForecastAudit(defender_error, lags=lags, every=5, prior_per_tick=0.3)
+        self.audit = ForecastAudit(ellipse_error)
+        lags = tuple(lag for lag in (5, 10, 20, 30, 45, 60, 90) if lag < self.reflex_ticks) + (self.reflex_ticks,)
+        self.reflex_audit = ForecastAudit(defender_error, lags=lags, every=5, prior_per_tick=0.3)
 
     def observe(self, tick: int, defender_pos: np.ndarray) -> None:
         self.audit.observe(tick, defender_pos)
+        self.reflex_audit.observe(tick, defender_pos)
 
     def ellipses(self, tick: int, source_tick: int, forecast: np.ndarray) -> np.ndarray:
-        """The forecast's ellipses for ticks tick .. tick+H (entry 0 the ellipse now; the first and last held
-        beyond the forecast's ends)."""
+        """The forecast's ellipses for ticks tick+1 .. tick+H (the last one held beyond its end)."""
         ahead = tick - source_tick
-        index = np.clip(np.arange(ahead - 1, ahead + self.planner.horizon), 0, len(forecast) - 1)
+        index = np.clip(np.arange(ahead, ahead + self.planner.horizon), 0, len(forecast) - 1)
         return forecast[index]
 
     def plan(
@@ -161,7 +163,16 @@ class HASSequence:
         if world.tick - source_tick > stale_ticks:
             self.stale_ += 1
         ellipses = self.ellipses(world.tick, source_tick, forecast)
-        defenders = carried_forecast(world.defender_pos, world.defender_vel, ellipses, self.reflex_ticks)
-        self.audit.record(world.tick, defenders)
-        hazard = DefenderHazard(defenders, BASE_SIGMA + self.audit.margin(self.planner.horizon), world.capture_radius)
+        self.audit.record(world.tick, ellipses)
+        reflex = extrapolate(world.defender_pos, world.defender_vel, self.reflex_ticks)
+        self.reflex_audit.record(world.tick, reflex)
+        hazard = EllipseHazard(
+            ellipses,
+            self.audit.margin(self.planner.horizon),
+            len(world.defender_pos),
+            self.c_prime,
+            world.capture_radius,
+            reflex,
+            BASE_SIGMA + self.reflex_audit.margin(self.reflex_ticks),
+        )
         return _plan(self.planner, world, hazard, clock, started)
