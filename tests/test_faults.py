@@ -1,6 +1,7 @@
 """Faults in running episodes, as real processes on DDS: a hostile peer publishing malformed and out-of-episode
-messages of every type the nodes take in, a node killed with SIGKILL, with and without ``--respawn``, and a
-live view killed with SIGKILL (reported; the episode goes on and succeeds)."""
+messages of every type the nodes take in, a node killed with SIGKILL, with and without ``--respawn``, a planner
+stopped with SIGSTOP for 3 s (the world keeps its rate, the planner goes on from the newest state), and a live
+view killed with SIGKILL (reported; the episode goes on and succeeds)."""
 
 from __future__ import annotations
 
@@ -15,8 +16,9 @@ from pathlib import Path
 import pytest
 
 from swarm_infiltration.hostile import HUGE, KINDS, HostilePeer
-from swarm_msgs_py.convert import AccelStamped
+from swarm_msgs_py.convert import AccelStamped, WorldState, stamp_ns
 from swarm_msgs_py.runtime import QOS_RELIABLE_LATEST, Node, spin_once
+from swarm_sim.scenario import stamp_tick
 
 from conftest import spin_until, swarm_processes
 
@@ -95,6 +97,31 @@ def test_a_planner_killed_with_sigkill(context, node_env, domain_id, tmp_path, r
     else:  # without commands the attacker coasts: the episode still ends, and fails
         assert proc.returncode == 1 and len(commands) - before <= 2
         assert "node 'planner' was killed by SIGKILL and was not respawned; the episode ended:" in err
+    assert swarm_processes(domain_id) == []
+
+
+def test_a_planner_stopped_with_sigstop_recovers_while_the_world_keeps_its_rate(context, node_env, domain_id, tmp_path):
+    args = ["--time-limit-s", "60", "--domain-id", str(domain_id), "--log-dir", str(tmp_path)]
+    proc, commands = deciding(context, args, node_env)
+    states: list = []
+    context.nodes[0].create_subscription(
+        WorldState, "/swarm/state", lambda m: states.append((time.monotonic(), m.tick)), QOS_RELIABLE_LATEST
+    )
+    assert spin_until(context, lambda: len(states) > 10, timeout=60)
+    (planner,) = swarm_processes(domain_id, b"attacker_planner.planner_node")
+    os.kill(planner, signal.SIGSTOP)
+    stopped, first = time.monotonic(), states[-1][1]
+    spin_until(context, lambda: False, timeout=3.0)  # spinning: the states of the stopped span arrive
+    last, before = states[-1][1], len(commands)
+    os.kill(planner, signal.SIGCONT)
+    resumed = time.monotonic()
+    assert last - first >= 0.9 * 120 * (resumed - stopped - 0.2)  # the simulator kept its 120 Hz
+    assert spin_until(context, lambda: len(commands) - before > 30, timeout=30)
+    assert stamp_tick(stamp_ns(commands[-1].header)) > last  # decided on states after the stop, not the backlog
+    out, err = proc.communicate(timeout=180)
+    summary = json.loads(out)
+    assert proc.returncode == 0, err
+    assert summary["outcome"] in ("reached", "captured", "timeout") and summary["node_failures"] == []
     assert swarm_processes(domain_id) == []
 
 
