@@ -46,6 +46,38 @@ def test_a_tiny_training_run_completes_and_its_model_plays(agent, steps, tmp_pat
     assert table.returncode == 0 and f"| {agent} | easy | 10 | {games} | {summary['steps']} |" in table.stdout
 
 
+def test_a_resumed_training_goes_on_with_its_model_replay_buffer_and_game_log(tmp_path):
+    out = tmp_path / "dqn1"
+    train = [CLI, "rl", "train", "--agent", "dqn1", *TINY, "--out", str(out)]
+    first = subprocess.run([*train, "--games", "2"], capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr[-3000:]
+    before = json.loads(first.stdout)
+    assert before["games"] == 2 and before["runs"] == 1 and (out / "replay_buffer.pkl").is_file()
+    again = subprocess.run([*train, "--games", "5", "--resume"], capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr[-3000:]
+    after = json.loads(again.stdout)
+    assert after["games"] == 5 and after["runs"] == 2 and after["steps"] > before["steps"]
+    assert after["wall_s"] > before["wall_s"] and sum(after[k] for k in OUTCOMES) == 5
+    rows = list(csv.DictReader((out / "games.csv").open()))
+    assert [int(r["game"]) for r in rows] == [1, 2, 3, 4, 5]
+    assert int(rows[2]["total_steps"]) > before["steps"]  # the step count went on, not from 0
+    from stable_baselines3 import DQN
+
+    model = DQN.load(out / "model.zip", device="cpu")
+    model.load_replay_buffer(out / "replay_buffer.pkl")
+    # one buffer over both runs (SB3 does not store the step at which a callback ends a run)
+    assert model.replay_buffer.size() == after["steps"] - after["runs"]
+    other = subprocess.run(
+        [CLI, "rl", "train", "--agent", "dqn1", "--scenario", "hard", "--out", str(out), "--resume"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert other.returncode == 2 and "--scenario 'hard': the training in --out has 'easy'" in other.stderr
+    empty = subprocess.run([*train[:-1], str(tmp_path / "none"), "--resume"], capture_output=True, text=True)
+    assert empty.returncode == 2 and "holds no training to resume" in empty.stderr
+
+
 def test_the_duelling_q_network_is_value_plus_centred_advantage():
     import torch as th
     from stable_baselines3 import DQN

@@ -9,7 +9,10 @@ The budget is games (``--games``; PPO's games can end in the same step, and then
 are played), environment steps (``--steps``) or wall time (``--wall-s``), whichever ends first. ``--out DIR``
 gets checkpoints (``checkpoints/``), the final model (``model.zip``), one line per finished game
 (``games.csv``: game, outcome, steps, reward) and a TensorBoard log (``tb/``); a tqdm bar counts games and
-outcomes. ``evaluate`` plays ``--games`` games with a saved model (greedy) and prints the outcomes.
+outcomes. ``train --resume`` goes on with the training in ``--out`` (its model, and for the DQNs its replay
+buffer, ``replay_buffer.pkl``, saved at the end of each run), appending to its game log: ``--games`` and
+``--steps`` then count the whole training, ``--wall-s`` this run, so that a training of days can be done in
+runs of hours. ``evaluate`` plays ``--games`` games with a saved model (greedy) and prints the outcomes.
 
 Needs the ``rl`` extra (``pip install '.[rl]'``: torch, stable-baselines3, tensorboard).
 """
@@ -112,18 +115,20 @@ def environment(agent: str, scenario: str, defenders: int, time_limit_s: float) 
     return DummyVecEnv([partial(SwarmInfiltrationEnv, observation="pixels", reward=reward, **options)])
 
 
-def game_log(path: Path, games: int, wall_s: float, bar: Any) -> Any:
+def game_log(path: Path, games: int, wall_s: float, bar: Any, played: Counter | None = None) -> Any:
     """An SB3 callback that writes each finished game to ``path`` (CSV), counts outcomes on ``bar`` and stops
-    the training after ``games`` games or ``wall_s`` seconds."""
+    the training after ``games`` games or ``wall_s`` seconds; ``played``: the outcomes of the games already in
+    ``path`` (a resumed training appends to it)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class GameLog(BaseCallback):
         def _on_training_start(self) -> None:
-            self.file = path.open("w", newline="")
+            self.file = path.open("a" if played is not None else "w", newline="")
             self.writer = csv.writer(self.file)
-            self.writer.writerow(["game", "outcome", "steps", "reward", "total_steps"])
+            if played is None:
+                self.writer.writerow(["game", "outcome", "steps", "reward", "total_steps"])
             n = self.training_env.num_envs
-            self.lengths, self.returns, self.outcomes = np.zeros(n, int), np.zeros(n), Counter()
+            self.lengths, self.returns, self.outcomes = np.zeros(n, int), np.zeros(n), Counter(played or {})
             self.deadline = time.monotonic() + wall_s
 
         def _on_step(self) -> bool:
@@ -151,30 +156,74 @@ def game_log(path: Path, games: int, wall_s: float, bar: Any) -> Any:
     return GameLog()
 
 
+REPLAY_BUFFER = "replay_buffer.pkl"
+
+
+def resumable(args: argparse.Namespace) -> dict[str, Any]:
+    """The summary of the training in ``args.out`` that ``train --resume`` goes on with; ValueError when there is
+    none, or it is of another agent or game."""
+    path = args.out / "summary.json"
+    if not path.is_file() or not (args.out / "model.zip").is_file():
+        raise ValueError(f"--out {str(args.out)!r} holds no training to resume (summary.json and model.zip)")
+    previous = json.loads(path.read_text())
+    asked = {"agent": args.agent, "scenario": args.scenario, "defenders": args.defenders}
+    asked["time_limit_s"] = args.time_limit_s
+    for name, value in asked.items():
+        if previous.get(name) != value:
+            raise ValueError(f"--{name.replace('_', '-')} {value!r}: the training in --out has {previous.get(name)!r}")
+    if args.agent != "ppo" and not (args.out / REPLAY_BUFFER).is_file():
+        raise ValueError(f"--out {str(args.out)!r} holds no {REPLAY_BUFFER} to resume the DQN's training with")
+    return previous
+
+
+def load_model(agent: str, out: Path, env: Any) -> Any:
+    """The training's model from ``out``, with its replay buffer for the DQNs, bound to ``env``."""
+    sb3 = _sb3()
+    algo = sb3.PPO if agent == "ppo" else sb3.DQN
+    model = algo.load(out / "model.zip", env=env, device="cpu", tensorboard_log=str(out / "tb"))
+    if agent != "ppo":
+        model.load_replay_buffer(out / REPLAY_BUFFER)
+    return model
+
+
 def train(args: argparse.Namespace) -> dict[str, Any]:
-    """Train ``args.agent`` until ``args.games`` games or ``args.steps`` steps; the summary it writes."""
+    """Train ``args.agent`` until ``args.games`` games or ``args.steps`` steps, or go on with the training in
+    ``args.out`` (``args.resume``); the summary it writes."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from tqdm import tqdm
 
     started = time.monotonic()
+    previous = resumable(args) if args.resume else None
     args.out.mkdir(parents=True, exist_ok=True)
     env = environment(args.agent, args.scenario, args.defenders, args.time_limit_s)
-    model = make_model(args.agent, env, args.seed, args.steps, str(args.out / "tb"), args.buffer_size)
-    with tqdm(total=args.games, unit="game", desc=args.agent, file=sys.stderr, disable=None) as bar:
-        log = game_log(args.out / "games.csv", args.games, args.wall_s, bar)
+    if previous is None:
+        model, played = make_model(args.agent, env, args.seed, args.steps, str(args.out / "tb"), args.buffer_size), None
+    else:
+        model = load_model(args.agent, args.out, env)
+        played = Counter(row["outcome"] for row in csv.DictReader((args.out / "games.csv").open()))
+    done = sum(played.values()) if played else 0
+    with tqdm(total=args.games, initial=done, unit="game", desc=args.agent, file=sys.stderr, disable=None) as bar:
+        log = game_log(args.out / "games.csv", args.games, args.wall_s, bar, played)
         every = max(1, args.checkpoint_every // env.num_envs)
         checkpoints = CheckpointCallback(every, str(args.out / "checkpoints"), name_prefix=args.agent)
-        model.learn(args.steps, callback=CallbackList([log, checkpoints]), tb_log_name=args.agent)
+        steps = max(0, args.steps - model.num_timesteps) if previous else args.steps
+        if done < args.games and steps:
+            callback = CallbackList([log, checkpoints])
+            model.learn(steps, callback=callback, tb_log_name=args.agent, reset_num_timesteps=previous is None)
     model.save(args.out / "model.zip")
+    if args.agent != "ppo":
+        model.save_replay_buffer(args.out / REPLAY_BUFFER)
+    outcomes = log.outcomes if hasattr(log, "outcomes") else Counter(played)
     summary = {
         "agent": args.agent,
-        "wall_s": round(time.monotonic() - started, 1),
+        "wall_s": round(time.monotonic() - started + (previous["wall_s"] if previous else 0.0), 1),
+        "runs": previous.get("runs", 1) + 1 if previous else 1,
         "scenario": args.scenario,
         "defenders": args.defenders,
         "time_limit_s": args.time_limit_s,
         "steps": int(model.num_timesteps),
-        "games": sum(log.outcomes.values()),
-        **{k: log.outcomes[k] for k in OUTCOMES},
+        "games": sum(outcomes.values()),
+        **{k: outcomes[k] for k in OUTCOMES},
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
@@ -240,6 +289,9 @@ def add_parser(sub: Any, positive: Any) -> None:
     train_cmd.add_argument("--out", type=Path, required=True, help="folder for the model, logs and checkpoints")
     train_cmd.add_argument("--buffer-size", type=positive(int), default=50_000, help="DQN replay buffer (50 000)")
     train_cmd.add_argument("--checkpoint-every", type=positive(int), default=50_000, help="steps (50 000)")
+    train_cmd.add_argument(
+        "--resume", action="store_true", help="go on with the training in --out (--games and --steps count it all)"
+    )
     actions.choices["evaluate"].add_argument("--model", type=Path, required=True, help="model.zip of a training")
     table = actions.add_parser("table", help="a Markdown table of trainings")
     table.add_argument("folders", type=Path, nargs="+", help="train --out folders")
@@ -261,6 +313,12 @@ def rl_command(args: argparse.Namespace) -> int:
     if args.rl_command == "evaluate" and not args.model.is_file():
         print(f"swarm-infiltration rl: error: --model {str(args.model)!r}: no such file", file=sys.stderr)
         return 2
+    if args.rl_command == "train" and args.resume:
+        try:
+            resumable(args)
+        except ValueError as exc:
+            print(f"swarm-infiltration rl: error: {exc}", file=sys.stderr)
+            return 2
     result = train(args) if args.rl_command == "train" else evaluate(args)
     print(json.dumps(result))
     return 0
