@@ -105,14 +105,14 @@ def test_a_planner_stopped_with_sigstop_recovers_while_the_world_keeps_its_rate(
     proc, commands = deciding(context, args, node_env)
     states: list = []
     context.nodes[0].create_subscription(
-        WorldState, "/swarm/state", lambda m: states.append((time.monotonic(), m.tick)), QOS_RELIABLE_LATEST
+        WorldState, "/swarm/state", lambda m: states.append(m.tick), QOS_RELIABLE_LATEST
     )
     assert spin_until(context, lambda: len(states) > 10, timeout=60)
     (planner,) = swarm_processes(domain_id, b"attacker_planner.planner_node")
     os.kill(planner, signal.SIGSTOP)
-    stopped, first = time.monotonic(), states[-1][1]
+    stopped, first = time.monotonic(), states[-1]
     spin_until(context, lambda: False, timeout=3.0)  # spinning: the states of the stopped span arrive
-    last, before = states[-1][1], len(commands)
+    last, before = states[-1], len(commands)
     os.kill(planner, signal.SIGCONT)
     resumed = time.monotonic()
     assert last - first >= 0.9 * 120 * (resumed - stopped - 0.2)  # the simulator kept its 120 Hz

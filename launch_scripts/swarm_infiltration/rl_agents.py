@@ -122,13 +122,17 @@ def game_log(path: Path, games: int, wall_s: float, bar: Any, played: Counter | 
     from stable_baselines3.common.callbacks import BaseCallback
 
     class GameLog(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.outcomes = Counter(played or {})
+
         def _on_training_start(self) -> None:
             self.file = path.open("a" if played is not None else "w", newline="")
             self.writer = csv.writer(self.file)
             if played is None:
                 self.writer.writerow(["game", "outcome", "steps", "reward", "total_steps"])
             n = self.training_env.num_envs
-            self.lengths, self.returns, self.outcomes = np.zeros(n, int), np.zeros(n), Counter(played or {})
+            self.lengths, self.returns = np.zeros(n, int), np.zeros(n)
             self.deadline = time.monotonic() + wall_s
 
         def _on_step(self) -> bool:
@@ -166,9 +170,8 @@ def resumable(args: argparse.Namespace) -> dict[str, Any]:
     if not path.is_file() or not (args.out / "model.zip").is_file():
         raise ValueError(f"--out {str(args.out)!r} holds no training to resume (summary.json and model.zip)")
     previous = json.loads(path.read_text())
-    asked = {"agent": args.agent, "scenario": args.scenario, "defenders": args.defenders}
-    asked["time_limit_s"] = args.time_limit_s
-    for name, value in asked.items():
+    for name in ("agent", "scenario", "defenders", "time_limit_s"):
+        value = getattr(args, name)
         if previous.get(name) != value:
             raise ValueError(f"--{name.replace('_', '-')} {value!r}: the training in --out has {previous.get(name)!r}")
     if args.agent != "ppo" and not (args.out / REPLAY_BUFFER).is_file():
@@ -186,18 +189,18 @@ def load_model(agent: str, out: Path, env: Any) -> Any:
     return model
 
 
-def train(args: argparse.Namespace) -> dict[str, Any]:
+def train(args: argparse.Namespace, previous: dict[str, Any] | None = None) -> dict[str, Any]:
     """Train ``args.agent`` until ``args.games`` games or ``args.steps`` steps, or go on with the training in
-    ``args.out`` (``args.resume``); the summary it writes."""
+    ``args.out`` whose summary is ``previous`` (:func:`resumable`); the summary it writes."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from tqdm import tqdm
 
     started = time.monotonic()
-    previous = resumable(args) if args.resume else None
     args.out.mkdir(parents=True, exist_ok=True)
     env = environment(args.agent, args.scenario, args.defenders, args.time_limit_s)
     if previous is None:
-        model, played = make_model(args.agent, env, args.seed, args.steps, str(args.out / "tb"), args.buffer_size), None
+        model = make_model(args.agent, env, args.seed, args.steps, str(args.out / "tb"), args.buffer_size)
+        played = None
     else:
         model = load_model(args.agent, args.out, env)
         played = Counter(row["outcome"] for row in csv.DictReader((args.out / "games.csv").open()))
@@ -206,14 +209,13 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         log = game_log(args.out / "games.csv", args.games, args.wall_s, bar, played)
         every = max(1, args.checkpoint_every // env.num_envs)
         checkpoints = CheckpointCallback(every, str(args.out / "checkpoints"), name_prefix=args.agent)
-        steps = max(0, args.steps - model.num_timesteps) if previous else args.steps
+        steps = max(0, args.steps - model.num_timesteps)
         if done < args.games and steps:
             callback = CallbackList([log, checkpoints])
             model.learn(steps, callback=callback, tb_log_name=args.agent, reset_num_timesteps=previous is None)
     model.save(args.out / "model.zip")
     if args.agent != "ppo":
         model.save_replay_buffer(args.out / REPLAY_BUFFER)
-    outcomes = log.outcomes if hasattr(log, "outcomes") else Counter(played)
     summary = {
         "agent": args.agent,
         "wall_s": round(time.monotonic() - started + (previous["wall_s"] if previous else 0.0), 1),
@@ -222,8 +224,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "defenders": args.defenders,
         "time_limit_s": args.time_limit_s,
         "steps": int(model.num_timesteps),
-        "games": sum(outcomes.values()),
-        **{k: outcomes[k] for k in OUTCOMES},
+        "games": sum(log.outcomes.values()),
+        **{k: log.outcomes[k] for k in OUTCOMES},
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
@@ -257,14 +259,14 @@ def results_table(folders: list[Path]) -> str:
         "| last 100: reached / captured / timeout |",
         "|---|---|---|---|---|---|---|---|",
     ]
+
+    def counts(games: list[dict[str, str]]) -> str:
+        c = Counter(g["outcome"] for g in games)
+        return " / ".join(f"{c[k]} ({100 * c[k] / max(1, len(games)):.0f} %)" for k in OUTCOMES)
+
     for folder in folders:
         summary = json.loads((folder / "summary.json").read_text())
         rows = list(csv.DictReader((folder / "games.csv").open()))
-
-        def counts(games: list[dict[str, str]]) -> str:
-            c = Counter(g["outcome"] for g in games)
-            return " / ".join(f"{c[k]} ({100 * c[k] / max(1, len(games)):.0f} %)" for k in OUTCOMES)
-
         lines.append(
             f"| {summary['agent']} | {summary['scenario']} | {summary['defenders']} | {len(rows)} | "
             f"{summary['steps']} | {summary['wall_s'] / 60:.0f} min | {counts(rows)} | {counts(rows[-100:])} |"
@@ -313,12 +315,13 @@ def rl_command(args: argparse.Namespace) -> int:
     if args.rl_command == "evaluate" and not args.model.is_file():
         print(f"swarm-infiltration rl: error: --model {str(args.model)!r}: no such file", file=sys.stderr)
         return 2
+    previous = None
     if args.rl_command == "train" and args.resume:
         try:
-            resumable(args)
+            previous = resumable(args)
         except ValueError as exc:
             print(f"swarm-infiltration rl: error: {exc}", file=sys.stderr)
             return 2
-    result = train(args) if args.rl_command == "train" else evaluate(args)
+    result = train(args, previous) if args.rl_command == "train" else evaluate(args)
     print(json.dumps(result))
     return 0
