@@ -91,8 +91,10 @@ def test_audit_measures_the_error_by_lag_and_interpolates_a_growing_margin():
 
 def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better():
     """Defenders see the attacker on its own path: the real swarm's reaction, in px after k ticks, for the
-    defenders that come within r_c of the attacker, on a DSS estimate 1 % off the truth."""
-    scenario = load_scenario("hard")
+    defenders that come within r_c of the attacker, on a DSS estimate 1 % off the truth. No capture ends the
+    pass (capture radius 0): which defender comes within 6 px of it is chaotic, it depends on the last bit
+    of the floating point, and differs between CPUs."""
+    scenario = replace(load_scenario("hard"), capture_radius=0.0)
     start = reset(scenario, 80, np.random.default_rng(1), 0.0)
     for _ in range(600):
         start = step(start, np.zeros(2), scenario, 10**9)
