@@ -209,17 +209,19 @@ def test_a_capture_trace_shows_what_the_forecast_saw():
     for _ in range(600):
         world = step(world, np.zeros(2), scenario, 10**9)
     world = replace(world, attacker_pos=world.defender_pos.mean(axis=0) + [120.0, 0.0])
-    worlds = {}
+    worlds, waypoint = {}, {}
     while world.outcome is None and world.tick < 2000:
-        worlds[world.tick] = arrays(world, scenario)
-        world = step(world, [-0.1, 0.0], scenario, 10**9)  # straight into the swarm
+        worlds[world.tick], waypoint[world.tick] = arrays(world, scenario), world.waypoint_index
+        nearest = world.defender_pos[np.argmin(np.linalg.norm(world.defender_pos - world.attacker_pos, axis=1))]
+        heading = (nearest - world.attacker_pos) / np.linalg.norm(nearest - world.attacker_pos)
+        world = step(world, 0.1 * heading, scenario, 10**9)  # at the nearest defender (a straight line can miss)
     assert world.outcome == Outcome.CAPTURED
     worlds[world.tick] = arrays(world, scenario)
     estimate = {
         "tick": 600,
         "params": scenario.boids,
         "waypoints": scenario.waypoint_array,
-        "current": world.waypoint_index,
+        "current": waypoint[world.tick - 15],  # the swarm's waypoint where the 15-tick trace starts
     }
     result = trace_capture(worlds, [], [], (15,))
     assert result["leads"] == [] and result["captor_distance_px"] < 6.0
