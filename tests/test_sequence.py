@@ -228,36 +228,3 @@ def test_a_capture_trace_shows_what_the_forecast_saw():
     row = trace_capture(worlds, [estimate], [], (15,))["leads"][0]
     assert row["aware_clearance_px"] == pytest.approx(result["captor_distance_px"], abs=1e-6)
     assert row["aware_error_of_captor_px"] < 1e-6
-
-
-def test_the_has_reflex_follows_defenders_that_turn():
-    """Defenders on circles (constant speed and turn rate, as a boid curving towards its waypoint): the
-    extrapolation from the positions HAS saw over the last ticks stays on the circle, constant velocity
-    leaves it; with ``turn_window`` 0 (or too few positions seen) it is constant velocity."""
-    radius, rate = np.array([40.0, 80.0]), np.array([0.05, -0.02])  # px, rad per tick
-    centre = np.array([[500.0, 500.0], [300.0, 200.0]])
-
-    def on_circle(tick):
-        angle = rate * tick
-        return centre + radius[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
-
-    scenario = _gap_scenario()
-    sequence = HASSequence(SequencePlanner(np.random.default_rng(0)), c_prime=20.0, reflex_ticks=30)
-    for tick in range(90, 101):
-        sequence.observe(tick, on_circle(tick))
-    velocity = (on_circle(100) - on_circle(99)) / 2.0
-    world = World(100, on_circle(100), velocity, np.zeros(2), np.zeros(2), 0)
-    truth = np.stack([on_circle(100 + k) for k in range(1, 31)])
-    state = arrays(world, scenario)
-
-    def reflex(sequence):
-        return sequence.reflex(state, sequence.displacement(state))
-
-    turning = np.linalg.norm(reflex(sequence) - truth, axis=2)
-    sequence.turn_window = 0
-    straight = np.linalg.norm(reflex(sequence) - truth, axis=2)
-    assert turning.max() < 0.05
-    assert straight[-1].min() > 10.0
-    fresh = HASSequence(SequencePlanner(np.random.default_rng(0)), c_prime=20.0, reflex_ticks=30)
-    fresh.observe(100, on_circle(100))  # one state seen: nothing to measure a turn from
-    np.testing.assert_allclose(reflex(fresh), reflex(sequence))

@@ -8,7 +8,7 @@ rollouts and search rounds ask.
 
 HAS: the ellipse gives the swarm's spread, not its members (paper 3.1), so the clearance is replaced by the
 expected number of defenders met: the ellipse is a Gaussian's contour (semi-axes sqrt(c'·λ)/2), and a tick
-at a point of density f sweeps an area 2·r·v past the defenders, v the speed relative to them.
+at a point of density f sweeps an area 2·r·v past the defenders.
 """
 
 from __future__ import annotations
@@ -132,17 +132,13 @@ def ellipse_encounters(
     c_prime: float,
     capture_radius: float,
     inflation: np.ndarray,
-    spread_speed: float,
 ) -> np.ndarray:
     """(H, V) expected defenders met at each tick of each rollout under HAS's ellipse (H, 5: xc, yc, a, b, θ),
     each semi-axis widened by ``inflation`` (H,) px, the forecast's measured error at that lookahead.
 
     The ellipse is a contour of the swarm's Gaussian: λ_i = 4·a_i²/c', so density(p) =
     exp(-c'·ρ²/8) · c' / (8π·a·b) with ρ the ellipse's normalised radius of p; a tick at p sweeps past the
-    defenders an area of 2·r·v, v the attacker's speed relative to them: relative to the ellipse's centre,
-    which moves with the swarm, combined with ``spread_speed``, how fast the defenders move relative to that
-    centre (px per tick, RMS), as a collision rate in a gas counts the spread of the molecules' velocities.
-    A plan that moves with the swarm meets few of its members; one that crosses it head-on meets many.
+    defenders an area of 2·r·v (v: a relative speed of 2 px per tick).
     """
     e = ellipses[:, None, :]
     a = e[..., 2] + inflation[:, None]
@@ -151,9 +147,4 @@ def ellipse_encounters(
     c, s = np.cos(e[..., 4]), np.sin(e[..., 4])
     rho2 = ((dx * c + dy * s) / a) ** 2 + ((-dx * s + dy * c) / b) ** 2
     density = np.exp(-c_prime * rho2 / 8.0) * c_prime / (8.0 * math.pi * a * b)
-    if len(paths) > 1:
-        relative = np.gradient(paths, axis=0) - np.gradient(ellipses[:, :2], axis=0)[:, None, :]
-    else:
-        relative = np.zeros_like(paths)
-    speed = np.sqrt(np.sum(relative**2, axis=2) + spread_speed**2)
-    return defenders * density * (2.0 * capture_radius * speed)
+    return defenders * density * (2.0 * capture_radius * 2.0)

@@ -74,7 +74,7 @@ class Decider:
         )
         if self.kind == "dss":
             return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])
-        return HASSequence(planner, chi2_scale(p["has_confidence"]), p["reflex_ticks"], p["reflex_turn_window"])
+        return HASSequence(planner, chi2_scale(p["has_confidence"]), p["reflex_ticks"])
 
     def warm_up(self) -> None:
         """Compile (or load) the rollout kernels before the episode, so that the first plan is not late."""

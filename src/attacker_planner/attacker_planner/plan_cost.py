@@ -19,12 +19,11 @@ from the model:
   Rollouts that come near the swarm can be re-scored on an interaction-aware forecast (the defenders see the
   attacker on that rollout's own path).
 - HAS (:class:`EllipseHazard`): the expected defenders met under the forecast ellipse, widened by its measured
-  error, at the attacker's speed relative to the swarm (moving with the swarm meets few of its members). Over
-  the first ``reflex_ticks`` ticks it hands over from the clearance hazard against the observed defenders,
-  extrapolated at their own speed and turn rate (:func:`extrapolate`), with σ that extrapolation's own
-  measured error, to the ellipse: weight 1 - t/reflex_ticks on the defenders the attacker sees, so that a gap
-  among them counts where a few ticks decide, and the ellipse, which cannot show a gap inside the swarm,
-  counts farther ahead.
+  error. Over the first ``reflex_ticks`` ticks it hands over from the clearance hazard against the observed
+  defenders, extrapolated at constant velocity (:func:`extrapolate`), with σ that extrapolation's own measured
+  error, to the ellipse: weight 1 - t/reflex_ticks on the defenders the attacker sees, so that a gap among
+  them counts where a few ticks decide, and the ellipse, which cannot show a gap inside the swarm, counts
+  farther ahead.
 """
 
 from __future__ import annotations
@@ -109,43 +108,18 @@ class DefenderHazard:
         return clearance_hazard(base, self.capture_radius, self.sigma), base
 
 
-MAX_TURN_RATE = 0.2
-"""rad per tick: the most a defender's heading is taken to turn (a boid's steering, 0.02 per force, and its
-waypoint pull, 0.04, on a speed of about 1, turn it by well under this)."""
-
-
-def extrapolate(defender_pos: np.ndarray, displacement: np.ndarray, turn_rate: np.ndarray, ticks: int) -> np.ndarray:
-    """Observed defenders (N, 2) moved on for ticks 1..``ticks`` at their last ``displacement`` per tick (N, 2),
-    its heading turning by ``turn_rate`` (N,) rad per tick (constant turn rate and speed, the tracking model of
-    a manoeuvring target; 0: constant velocity): (ticks, N, 2)."""
-    speed = np.hypot(displacement[:, 0], displacement[:, 1])
-    heading = np.arctan2(displacement[:, 1], displacement[:, 0])
-    angles = heading[None] + np.arange(1, ticks + 1)[:, None] * turn_rate[None]
-    steps = speed[None, :, None] * np.stack([np.cos(angles), np.sin(angles)], axis=2)
-    return defender_pos[None] + np.cumsum(steps, axis=0)
-
-
-def spread_speed(displacement: np.ndarray) -> float:
-    """RMS speed (px per tick) of the defenders relative to their mean motion, from their displacements (N, 2)."""
-    if len(displacement) == 0:
-        return 0.0
-    return float(np.sqrt(np.mean(np.sum((displacement - displacement.mean(axis=0)) ** 2, axis=1))))
-
-
-def turn_rates(now: np.ndarray, earlier: np.ndarray, ticks: int) -> np.ndarray:
-    """Heading change per tick (N,) from the displacement ``earlier`` (N, 2) to the one ``ticks`` ticks later,
-    ``now``, within ±:data:`MAX_TURN_RATE`."""
-    turn = np.arctan2(now[:, 1], now[:, 0]) - np.arctan2(earlier[:, 1], earlier[:, 0])
-    turn = (turn + np.pi) % (2.0 * np.pi) - np.pi
-    return np.clip(turn / ticks, -MAX_TURN_RATE, MAX_TURN_RATE)
+def extrapolate(defender_pos: np.ndarray, defender_vel: np.ndarray, ticks: int) -> np.ndarray:
+    """Observed defenders (N, 2) moved on at constant velocity for ticks 1..``ticks``: (ticks, N, 2). Each
+    tick a defender moves two half-steps, so about twice its velocity."""
+    steps = np.arange(1, ticks + 1)[:, None, None]
+    return defender_pos[None] + 2.0 * steps * defender_vel[None]
 
 
 @dataclass
 class EllipseHazard:
     """HAS: expected defenders met under the forecast ellipses (H, 5), widened by the measured error (H,),
     handing over from the clearance hazard against ``reflex`` (the observed defenders extrapolated,
-    (T, N, 2), σ ``reflex_sigma`` (T,)) over its T ticks (module docstring); ``spread_speed``: the defenders'
-    RMS speed relative to their mean (:func:`spread_speed`)."""
+    (T, N, 2), σ ``reflex_sigma`` (T,)) over its T ticks (module docstring)."""
 
     ellipses: np.ndarray
     inflation: np.ndarray
@@ -154,7 +128,6 @@ class EllipseHazard:
     capture_radius: float
     reflex: np.ndarray
     reflex_sigma: np.ndarray
-    spread_speed: float
     cap: float = 80.0
     grids_: object = field(init=False, repr=False)
     last_clearance_: np.ndarray | None = field(init=False, default=None)
@@ -164,13 +137,7 @@ class EllipseHazard:
 
     def __call__(self, paths: np.ndarray) -> np.ndarray:
         hazard = ellipse_encounters(
-            paths,
-            self.ellipses[: len(paths)],
-            self.defenders,
-            self.c_prime,
-            self.capture_radius,
-            self.inflation,
-            self.spread_speed,
+            paths, self.ellipses[: len(paths)], self.defenders, self.c_prime, self.capture_radius, self.inflation
         )
         near = min(len(self.reflex), len(paths))
         if near:

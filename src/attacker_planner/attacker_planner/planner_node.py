@@ -120,16 +120,6 @@ PARAMETERS = (
         ),
     ),
     ParameterSpec(
-        "reflex_turn_window",
-        5,
-        ParameterDescriptor(
-            "cem, HAS: ticks over which each observed defender's turn rate is measured for its extrapolation "
-            "(0: constant velocity)",
-            from_value=0,
-            to_value=60,
-        ),
-    ),
-    ParameterSpec(
         "has_confidence",
         PAPER_CONFIDENCE,
         ParameterDescriptor("cem, HAS: the model's ellipse confidence", from_value=0.5, to_value=0.99999999),

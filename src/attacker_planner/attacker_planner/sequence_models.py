@@ -12,9 +12,8 @@ from them (:mod:`attacker_planner.plan_cost`). Pure: the node passes states, mod
   defenders count it as a flock-mate, as the real ones do).
 - :class:`HASSequence`: the newest ellipse forecast, shifted to the current tick however old it is (a late
   forecast is counted, never replaced by naive), widened by its measured error, and for the first
-  ``reflex_ticks`` the observed defenders moved on at their own speed and turn rate (the turn measured over
-  the last ``turn_window`` ticks of observed positions; 0: constant velocity), widened by that
-  extrapolation's measured error.
+  ``reflex_ticks`` the observed defenders moved on at constant velocity, widened by that extrapolation's
+  measured error.
 """
 
 from __future__ import annotations
@@ -26,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error
-from attacker_planner.plan_cost import DefenderHazard, EllipseHazard, extrapolate, spread_speed, turn_rates
+from attacker_planner.plan_cost import DefenderHazard, EllipseHazard, extrapolate
 from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_sim import kernels
@@ -132,16 +131,14 @@ class DSSSequence:
 @dataclass
 class HASSequence:
     """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1), with the
-    observed defenders extrapolated for ``reflex_ticks`` where a few ticks decide (:meth:`reflex`); both widened
-    by their own error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the extrapolation's)."""
+    observed defenders extrapolated for ``reflex_ticks`` where a few ticks decide; both widened by their own
+    error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the extrapolation's)."""
 
     planner: SequencePlanner
     c_prime: float
     reflex_ticks: int = 60
-    turn_window: int = 5
     audit: ForecastAudit = field(init=False)
     reflex_audit: ForecastAudit = field(init=False)
-    seen_: dict = field(default_factory=dict, init=False)
     stale_: int = 0
 
     def __post_init__(self) -> None:
@@ -152,29 +149,6 @@ class HASSequence:
     def observe(self, tick: int, defender_pos: np.ndarray) -> None:
         self.audit.observe(tick, defender_pos)
         self.reflex_audit.observe(tick, defender_pos)
-        self.seen_[tick] = defender_pos
-        for old in [t for t in self.seen_ if t < tick - self.turn_window - 1]:
-            del self.seen_[old]
-
-    def displacement(self, world: Any) -> np.ndarray:
-        """Each observed defender's last move (N, 2): from the positions of this tick and the one before where both
-        were seen, else two half-steps of its velocity."""
-        now, before = self.seen_.get(world.tick), self.seen_.get(world.tick - 1)
-        n = len(world.defender_pos)
-        if now is not None and before is not None and len(now) == len(before) == n:
-            return now - before
-        return 2.0 * world.defender_vel
-
-    def reflex(self, world: Any, displacement: np.ndarray) -> np.ndarray:
-        """The observed defenders extrapolated over ``reflex_ticks`` (:func:`extrapolate`) from their last
-        ``displacement``, turning as it turned over the last ``turn_window`` ticks where the positions of those
-        ticks were seen (the same defenders, in the same order), else straight on."""
-        n, w = len(world.defender_pos), self.turn_window
-        earlier = [self.seen_.get(t) for t in (world.tick - w, world.tick - w - 1)]
-        turn = np.zeros(n)
-        if w > 0 and all(p is not None and len(p) == n for p in earlier):
-            turn = turn_rates(displacement, earlier[0] - earlier[1], w)
-        return extrapolate(world.defender_pos, displacement, turn, self.reflex_ticks)
 
     def ellipses(self, tick: int, source_tick: int, forecast: np.ndarray) -> np.ndarray:
         """The forecast's ellipses for ticks tick+1 .. tick+H (the last one held beyond its end)."""
@@ -190,8 +164,7 @@ class HASSequence:
             self.stale_ += 1
         ellipses = self.ellipses(world.tick, source_tick, forecast)
         self.audit.record(world.tick, ellipses)
-        moved = self.displacement(world)
-        reflex = self.reflex(world, moved)
+        reflex = extrapolate(world.defender_pos, world.defender_vel, self.reflex_ticks)
         self.reflex_audit.record(world.tick, reflex)
         hazard = EllipseHazard(
             ellipses,
@@ -201,6 +174,5 @@ class HASSequence:
             world.capture_radius,
             reflex,
             BASE_SIGMA + self.reflex_audit.margin(self.reflex_ticks),
-            spread_speed(moved),
         )
         return _plan(self.planner, world, hazard, clock, started)
