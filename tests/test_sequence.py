@@ -93,7 +93,7 @@ def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better(
     """Defenders see the attacker on its own path: the real swarm's reaction, in px after k ticks, for the
     defenders that come within r_c of the attacker, on a DSS estimate 1 % off the truth. No capture ends the
     pass (capture radius 0): which defender comes within 6 px of it is chaotic, it depends on the last bit
-    of the floating point, and differs between CPUs."""
+    of the floating point, which can differ between CPUs."""
     scenario = replace(load_scenario("hard"), capture_radius=0.0)
     start = reset(scenario, 80, np.random.default_rng(1), 0.0)
     for _ in range(600):
@@ -212,9 +212,9 @@ def test_a_capture_trace_shows_what_the_forecast_saw():
     worlds, waypoint = {}, {}
     while world.outcome is None and world.tick < 2000:
         worlds[world.tick], waypoint[world.tick] = arrays(world, scenario), world.waypoint_index
-        nearest = world.defender_pos[np.argmin(np.linalg.norm(world.defender_pos - world.attacker_pos, axis=1))]
-        heading = (nearest - world.attacker_pos) / np.linalg.norm(nearest - world.attacker_pos)
-        world = step(world, 0.1 * heading, scenario, 10**9)  # at the nearest defender (a straight line can miss)
+        offsets = world.defender_pos - world.attacker_pos
+        nearest = offsets[np.argmin(np.linalg.norm(offsets, axis=1))]
+        world = step(world, 0.1 * nearest / np.linalg.norm(nearest), scenario, 10**9)  # a straight line can miss
     assert world.outcome == Outcome.CAPTURED
     worlds[world.tick] = arrays(world, scenario)
     estimate = {
