@@ -47,3 +47,17 @@ def test_a_learning_planner_plays_a_random_scenario_and_reports_its_model(planne
     else:
         assert row["waypoints_inferred"] and row["nse_separation_radius"] is not None
         assert row["inferred_error_px"] < row["wtilde_error_px"]
+
+
+def test_the_exact_members_forecast_is_the_swarms_own_future():
+    episode = OfflineEpisode(load_scenario("medium"), 30, "has_cem", exact_members=True)
+    world = reset(episode.scenario, 30, np.random.default_rng(5))
+    for _ in range(300):
+        world = step(world, np.zeros(2), episode.scenario, 10**6)
+    episode.world_ = world  # the attacker is 3500 px away: the defenders do not see it
+    forecast = episode._exact_members(episode._arrays(world), 40)
+    assert forecast.shape == (40, 30, 2)
+    for t in range(40):
+        world = step(world, np.zeros(2), episode.scenario, 10**6)
+        np.testing.assert_allclose(forecast[t], world.defender_pos, atol=1e-9)
+    assert episode.decider.sequence.members == episode._exact_members

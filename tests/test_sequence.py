@@ -199,6 +199,30 @@ def test_a_late_has_forecast_is_shifted_and_counted_not_replaced():
     assert sequence.stale_ == 1
 
 
+def test_has_plans_steer_around_the_members_forecast_they_are_given():
+    # one seen defender far away, the ellipse far away: at constant velocity the straight line is free; a
+    # members forecast that holds the defender on that line for its 60 ticks keeps the plan off it until then
+    here = np.array([650.0, 500.0])
+    world = WorldArrays(900, 0, np.array([[900.0, 900.0]]), np.zeros((1, 2)), here, np.zeros(2), TARGET, 10.0, 6.0)
+    ellipses = np.tile([900.0, 900.0, 10.0, 10.0, 0.0], (800, 1))
+    wall = np.array([600.0, 500.0])
+    calls = []
+
+    def members(state, ticks):
+        calls.append(ticks)
+        return np.tile(wall, (ticks, 1, 1))
+
+    paths = {}
+    for name, given in (("constant velocity", None), ("given", members)):
+        planner = SequencePlanner(np.random.default_rng(0), max_rounds=8, budget_s=1.0)
+        plan = HASSequence(planner, c_prime=20.0, members=given).plan(world, 900, ellipses, 120, None)
+        assert plan.ticks_to_target is not None
+        paths[name] = plan.path[:60]
+    assert calls == [60]
+    gap = {name: np.linalg.norm(path - wall, axis=1).min() for name, path in paths.items()}
+    assert gap["constant velocity"] < 6.0 < gap["given"]
+
+
 def test_a_capture_trace_shows_what_the_forecast_saw():
     """The interaction-aware forecast with the true parameters and the attacker's applied accelerations
     predicts the capture itself; the forecast without the attacker does not know where the attacker is."""

@@ -36,7 +36,7 @@ from swarm_models.has.forecast import EllipseForecaster
 from swarm_models.model_node import dss_message, has_message
 from swarm_msgs_py.convert import WorldArrays, unpack_ellipse_forecast
 from swarm_sim.scenario import TICKS_PER_SECOND, Scenario, tick_stamp_ns
-from swarm_sim.world import World, reset, step
+from swarm_sim.world import World, reset, simulate_swarm, step
 
 
 def measured(seconds: float) -> float:
@@ -57,7 +57,13 @@ def _percentiles(values: list[float], name: str) -> dict[str, float | None]:
 
 @dataclass
 class OfflineEpisode:
-    """One episode of ``planner`` (a name of :data:`attacker_planner.episode_graph.PLANNERS`) on ``scenario``."""
+    """One episode of ``planner`` (a name of :data:`attacker_planner.episode_graph.PLANNERS`) on ``scenario``.
+
+    ``exact_members`` (a what-if for research, HAS's sequence search only): the seen defenders' forecast
+    over the planner's reflex ticks is the true defender-only simulation from the true state (the scenario's
+    parameters, waypoints and waypoint index) instead of constant velocity; it measures what HAS's plans
+    lack, not what an attacker can know (``benchmarks/has_member_oracle.py``, docs/results).
+    """
 
     scenario: Scenario
     defenders: int
@@ -69,6 +75,7 @@ class OfflineEpisode:
     planner_params: dict[str, Any] = field(default_factory=dict)
     learning_s: float = 60.0
     clock: Callable[[], float] = time.perf_counter
+    exact_members: bool = False
 
     def __post_init__(self) -> None:
         learns = self.planner in MONTE_CARLO
@@ -79,7 +86,8 @@ class OfflineEpisode:
         if learns:
             p["search"] = "cem" if self.planner in SEQUENCE else "paper"
         p.update(self.planner_params)
-        self.decider = Decider(p)
+        self.decider = Decider(p, self._exact_members if self.exact_members else None)
+        self.world_: World | None = None
         self.model_kind = model_of(self.planner) if learns else None
         if self.model_kind == "has":
             self.has = EllipseForecaster(budget_s=self.has_budget_ms / 1e3)
@@ -99,6 +107,14 @@ class OfflineEpisode:
             sc.target_radius,
             sc.capture_radius,
         )
+
+    def _exact_members(self, state: WorldArrays, ticks: int) -> np.ndarray:
+        """The seen defenders of ``state`` over the next ``ticks`` ticks as the true swarm moves them, without
+        the attacker (the waypoint index is the episode's own)."""
+        current = self.world_.waypoint_index if self.world_ is not None else 0
+        sc = self.scenario
+        boids = sc.boids.as_array()[None]
+        return simulate_swarm(state.defender_pos, state.defender_vel, current, sc.waypoint_array, boids, ticks)[:, 0]
 
     def _model_update(self) -> Any | None:
         """One model cycle from the newest state: the message the model node would publish, or None."""
@@ -130,7 +146,7 @@ class OfflineEpisode:
         while world.outcome is None:
             while commands and commands[0][0] <= world.tick:
                 command = commands.popleft()[1]
-            world = step(world, command, self.scenario, limit)
+            world = self.world_ = step(world, command, self.scenario, limit)
             state = self._arrays(world)
             if self.model_kind == "has":
                 if len(world.defender_pos) >= 2:

@@ -19,7 +19,7 @@ from attacker_planner.kinematics import rollout_paths
 from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.naive import flee_accel, naive_accel
 from attacker_planner.sequence import SequencePlan, SequencePlanner
-from attacker_planner.sequence_models import DSSSequence, HASSequence
+from attacker_planner.sequence_models import DSSSequence, HASSequence, MemberForecast
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_models.has.ellipse import chi2_scale
 from swarm_msgs_py.convert import MalformedMessageError, WorldArrays, unpack_ellipse_forecast
@@ -32,10 +32,13 @@ LIVE = ("rollouts", "budget_ms", "failure_cost", "encounter_ticks")
 
 
 class Decider:
-    """One planner's decisions, configured by the planner node's parameters ``p`` (name -> value)."""
+    """One planner's decisions, configured by the planner node's parameters ``p`` (name -> value);
+    ``members``: the sequence search's forecast of the seen defenders with HAS (default: constant velocity,
+    :class:`~attacker_planner.sequence_models.HASSequence`)."""
 
-    def __init__(self, p: dict[str, Any]) -> None:
+    def __init__(self, p: dict[str, Any], members: MemberForecast | None = None) -> None:
         self.p = p
+        self.members = members
         self.kind = p["planner"]
         self.mc = MonteCarloPlanner(
             np.random.default_rng(p["seed"]), p["rollouts"], p["horizon"], p["action_magnitude"]
@@ -74,7 +77,7 @@ class Decider:
         )
         if self.kind == "dss":
             return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])
-        return HASSequence(planner, chi2_scale(p["has_confidence"]), p["reflex_ticks"])
+        return HASSequence(planner, chi2_scale(p["has_confidence"]), p["reflex_ticks"], self.members)
 
     def warm_up(self) -> None:
         """Compile (or load) the rollout kernels before the episode, so that the first plan is not late."""

@@ -30,6 +30,9 @@ from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_sim import kernels
 
+MemberForecast = Callable[[Any, int], np.ndarray]
+"""The seen defenders' positions over the next ticks, (world, ticks) -> (ticks, N, 2)."""
+
 BASE_SIGMA = 0.3
 """px of position error assumed even at lookahead 0 (the forecast's error is measured on top of it)."""
 
@@ -132,11 +135,14 @@ class DSSSequence:
 class HASSequence:
     """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1), with the
     observed defenders extrapolated for ``reflex_ticks`` where a few ticks decide; both widened by their own
-    error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the extrapolation's)."""
+    error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the extrapolation's). ``members``
+    replaces the constant-velocity extrapolation by another forecast of the seen defenders, (world, ticks)
+    -> (ticks, N, 2) (the offline loop's exact one, :class:`swarm_infiltration.offline.OfflineEpisode`)."""
 
     planner: SequencePlanner
     c_prime: float
     reflex_ticks: int = 60
+    members: MemberForecast | None = None
     audit: ForecastAudit = field(init=False)
     reflex_audit: ForecastAudit = field(init=False)
     stale_: int = 0
@@ -164,7 +170,10 @@ class HASSequence:
             self.stale_ += 1
         ellipses = self.ellipses(world.tick, source_tick, forecast)
         self.audit.record(world.tick, ellipses)
-        reflex = extrapolate(world.defender_pos, world.defender_vel, self.reflex_ticks)
+        if self.members is None:
+            reflex = extrapolate(world.defender_pos, world.defender_vel, self.reflex_ticks)
+        else:
+            reflex = self.members(world, self.reflex_ticks)
         self.reflex_audit.record(world.tick, reflex)
         hazard = EllipseHazard(
             ellipses,

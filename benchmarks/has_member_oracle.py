@@ -1,0 +1,114 @@
+"""What HAS's plans lack: the sequence search with HAS (``has_cem``) in offline episodes
+(:mod:`swarm_infiltration.offline`), once as it is (the seen defenders extrapolated at constant velocity
+over the reflex ticks) and once with that forecast replaced by the true defender-only simulation from the
+true state (``OfflineEpisode(exact_members=True)``: each defender's place over the next second, exact but for
+its reaction to the attacker), everything else (ARIMA's ellipse forecast beyond, cost, search, the measured
+errors, the charged compute) the same. Per episode the outcome and time to target; per cell and variant the
+successes, captures, timeouts and median time, with Fisher's exact test between the variants. A what-if
+for research (docs/results/README.md), not an attacker: no attacker knows the true swarm.
+
+    python benchmarks/has_member_oracle.py [--scenarios medium hard] [--random 0] [--defenders 240]
+        [--seeds 0 1 2 3 4] [--time-limit-s 300] [--has-budget-ms 100] [--jobs 2] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.stats import fisher_exact
+
+from swarm_infiltration.offline import OfflineEpisode
+from swarm_sim.random_scenario import random_scenario
+from swarm_sim.scenario import load_scenario
+
+VARIANTS = {"constant velocity": False, "exact members": True}
+
+
+def play(job: tuple[str, int, int, str, float, float]) -> dict[str, Any]:
+    """One offline has_cem episode: (scenario name or ``random-S``, defenders, seed, variant, limit, budget)."""
+    name, defenders, seed, variant, limit, budget_ms = job
+    scenario = random_scenario(int(name.split("-")[1])) if name.startswith("random-") else load_scenario(name)
+    row = OfflineEpisode(
+        scenario,
+        defenders,
+        "has_cem",
+        seed=seed,
+        time_limit_s=limit,
+        has_budget_ms=budget_ms,
+        exact_members=VARIANTS[variant],
+    ).run()
+    return {**row, "scenario": name, "variant": variant}
+
+
+def _time(value: float | None) -> str:
+    return "–" if value is None else f"{value:.1f}"
+
+
+def episodes(rows: list[dict[str, Any]]) -> str:
+    lines = ["| scenario | defenders | seed | variant | outcome | time s |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        cells = (r["scenario"], r["defenders"], r["seed"], r["variant"], r["outcome"], _time(r["time_to_target_s"]))
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def summary(rows: list[dict[str, Any]]) -> str:
+    """Per cell (scenario, defenders) and variant: reached / captured / timeout and the median time; Fisher's
+    exact test (two-sided) of the variants' successes on the cell."""
+    head = "| scenario | defenders | variant | reached | captured | timeout | median time s | p (variants) |"
+    lines = [head, "|---|---|---|---|---|---|---|---|"]
+    for cell in dict.fromkeys((r["scenario"], r["defenders"]) for r in rows):
+        here = [r for r in rows if (r["scenario"], r["defenders"]) == cell]
+        groups = {v: [r for r in here if r["variant"] == v] for v in VARIANTS}
+        reached = [sum(r["outcome"] == "reached" for r in g) for g in groups.values()]
+        table = [[k, len(g) - k] for k, g in zip(reached, groups.values(), strict=True)]
+        p = fisher_exact(table)[1] if all(sum(t) for t in table) else None
+        for variant, group in groups.items():
+            counts = [sum(r["outcome"] == o for r in group) for o in ("reached", "captured", "timeout")]
+            times = [r["time_to_target_s"] for r in group if r["time_to_target_s"] is not None]
+            median = float(np.median(times)) if times else None
+            tail = "–" if p is None else f"{p:.3f}"
+            cells = (*cell, variant, f"{counts[0]}/{len(group)}", counts[1], counts[2], _time(median), tail)
+            lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenarios", nargs="*", default=["medium", "hard"], help="built-in scenarios")
+    parser.add_argument("--random", type=int, default=0, help="also random scenarios 0 .. N-1 (0)")
+    parser.add_argument("--defenders", type=int, nargs="+", default=[240])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--time-limit-s", type=float, default=300.0)
+    parser.add_argument("--has-budget-ms", type=float, default=100.0, help="HAS's update budget (100)")
+    parser.add_argument("--jobs", type=int, default=2, help="episodes at once (each uses one core)")
+    parser.add_argument("--json", type=Path, help="also write every row to this file")
+    args = parser.parse_args()
+    if args.jobs < 1:
+        parser.error(f"--jobs must be at least 1, got {args.jobs}")
+    names = [*args.scenarios, *(f"random-{i}" for i in range(args.random))]
+    jobs = [
+        (name, n, seed, variant, args.time_limit_s, args.has_budget_ms)
+        for n in args.defenders
+        for name in names
+        for seed in args.seeds
+        for variant in VARIANTS
+    ]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        rows = list(pool.map(play, jobs))
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
+    print(f"has_cem offline, time limit {args.time_limit_s:g} s, HAS budget {args.has_budget_ms:g} ms")
+    print()
+    print(episodes(rows))
+    print()
+    print(summary(rows))
+
+
+if __name__ == "__main__":
+    main()
