@@ -8,7 +8,8 @@ successes, captures, timeouts and median time, with Fisher's exact test between 
 for research (docs/results/README.md), not an attacker: no attacker knows the true swarm.
 
     python benchmarks/has_member_oracle.py [--scenarios medium hard] [--random 0] [--defenders 240]
-        [--seeds 0 1 2 3 4] [--time-limit-s 300] [--has-budget-ms 100] [--jobs 2] [--json FILE]
+        [--seeds 0 1 2 3 4] [--time-limit-s 300] [--has-budget-ms 100] [--reflex-ticks 60] [--jobs 2]
+        [--json FILE]
 """
 
 from __future__ import annotations
@@ -29,9 +30,10 @@ from swarm_sim.scenario import load_scenario
 VARIANTS = {"constant velocity": False, "exact members": True}
 
 
-def play(job: tuple[str, int, int, str, float, float]) -> dict[str, Any]:
-    """One offline has_cem episode: (scenario name or ``random-S``, defenders, seed, variant, limit, budget)."""
-    name, defenders, seed, variant, limit, budget_ms = job
+def play(job: tuple[str, int, int, str, float, float, int]) -> dict[str, Any]:
+    """One offline has_cem episode: (scenario name or ``random-S``, defenders, seed, variant, limit, HAS
+    budget, reflex ticks)."""
+    name, defenders, seed, variant, limit, budget_ms, reflex_ticks = job
     scenario = random_scenario(int(name.split("-")[1])) if name.startswith("random-") else load_scenario(name)
     row = OfflineEpisode(
         scenario,
@@ -41,6 +43,7 @@ def play(job: tuple[str, int, int, str, float, float]) -> dict[str, Any]:
         time_limit_s=limit,
         has_budget_ms=budget_ms,
         exact_members=VARIANTS[variant],
+        planner_params={"reflex_ticks": reflex_ticks},
     ).run()
     return {**row, "scenario": name, "variant": variant}
 
@@ -86,14 +89,17 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--time-limit-s", type=float, default=300.0)
     parser.add_argument("--has-budget-ms", type=float, default=100.0, help="HAS's update budget (100)")
+    parser.add_argument("--reflex-ticks", type=int, default=60, help="ticks of the members forecast (60)")
     parser.add_argument("--jobs", type=int, default=2, help="episodes at once (each uses one core)")
     parser.add_argument("--json", type=Path, help="also write every row to this file")
     args = parser.parse_args()
     if args.jobs < 1:
         parser.error(f"--jobs must be at least 1, got {args.jobs}")
+    if not 1 <= args.reflex_ticks <= 240:
+        parser.error(f"--reflex-ticks must be 1 .. 240 (the plan's horizon), got {args.reflex_ticks}")
     names = [*args.scenarios, *(f"random-{i}" for i in range(args.random))]
     jobs = [
-        (name, n, seed, variant, args.time_limit_s, args.has_budget_ms)
+        (name, n, seed, variant, args.time_limit_s, args.has_budget_ms, args.reflex_ticks)
         for n in args.defenders
         for name in names
         for seed in args.seeds
@@ -103,7 +109,8 @@ def main() -> None:
         rows = list(pool.map(play, jobs))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
-    print(f"has_cem offline, time limit {args.time_limit_s:g} s, HAS budget {args.has_budget_ms:g} ms")
+    limits = f"time limit {args.time_limit_s:g} s, HAS budget {args.has_budget_ms:g} ms"
+    print(f"has_cem offline, {limits}, members forecast over {args.reflex_ticks} ticks")
     print()
     print(episodes(rows))
     print()
