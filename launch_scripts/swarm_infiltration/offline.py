@@ -30,6 +30,7 @@ from threadpoolctl import threadpool_limits
 from attacker_planner.decision import Decider, estimate_of, forecast_of
 from attacker_planner.episode_graph import MONTE_CARLO, OBSERVE_TICKS, SEQUENCE, model_of
 from attacker_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
+from attacker_planner.sequence_models import constant_velocity
 from swarm_infiltration.recording import LEAD_TICKS, dss_errors, has_coverage
 from swarm_models.dss import DSSModel
 from swarm_models.has.forecast import EllipseForecaster
@@ -86,7 +87,7 @@ class OfflineEpisode:
         if learns:
             p["search"] = "cem" if self.planner in SEQUENCE else "paper"
         p.update(self.planner_params)
-        self.decider = Decider(p, self._exact_members if self.exact_members else None)
+        self.decider = Decider(p, self._exact_members if self.exact_members else constant_velocity)
         self.world_: World | None = None
         self.model_kind = model_of(self.planner) if learns else None
         if self.model_kind == "has":

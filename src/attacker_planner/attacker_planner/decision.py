@@ -19,7 +19,7 @@ from attacker_planner.kinematics import rollout_paths
 from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.naive import flee_accel, naive_accel
 from attacker_planner.sequence import SequencePlan, SequencePlanner
-from attacker_planner.sequence_models import DSSSequence, HASSequence, MemberForecast
+from attacker_planner.sequence_models import DSSSequence, HASSequence, MemberForecast, constant_velocity
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_models.has.ellipse import chi2_scale
 from swarm_msgs_py.convert import MalformedMessageError, WorldArrays, unpack_ellipse_forecast
@@ -36,7 +36,7 @@ class Decider:
     ``members``: the sequence search's forecast of the seen defenders with HAS (default: constant velocity,
     :class:`~attacker_planner.sequence_models.HASSequence`)."""
 
-    def __init__(self, p: dict[str, Any], members: MemberForecast | None = None) -> None:
+    def __init__(self, p: dict[str, Any], members: MemberForecast = constant_velocity) -> None:
         self.p = p
         self.members = members
         self.kind = p["planner"]

@@ -33,6 +33,12 @@ from swarm_sim import kernels
 MemberForecast = Callable[[Any, int], np.ndarray]
 """The seen defenders' positions over the next ticks, (world, ticks) -> (ticks, N, 2)."""
 
+
+def constant_velocity(world: Any, ticks: int) -> np.ndarray:
+    """The seen defenders of ``world`` moved on at constant velocity (:func:`extrapolate`)."""
+    return extrapolate(world.defender_pos, world.defender_vel, ticks)
+
+
 BASE_SIGMA = 0.3
 """px of position error assumed even at lookahead 0 (the forecast's error is measured on top of it)."""
 
@@ -136,13 +142,13 @@ class HASSequence:
     """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1), with the
     observed defenders extrapolated for ``reflex_ticks`` where a few ticks decide; both widened by their own
     error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the extrapolation's). ``members``
-    replaces the constant-velocity extrapolation by another forecast of the seen defenders, (world, ticks)
-    -> (ticks, N, 2) (the offline loop's exact one, :class:`swarm_infiltration.offline.OfflineEpisode`)."""
+    is that forecast of the seen defenders, (world, ticks) -> (ticks, N, 2): constant velocity, or another
+    (the offline loop's exact one, :class:`swarm_infiltration.offline.OfflineEpisode`)."""
 
     planner: SequencePlanner
     c_prime: float
     reflex_ticks: int = 60
-    members: MemberForecast | None = None
+    members: MemberForecast = constant_velocity
     audit: ForecastAudit = field(init=False)
     reflex_audit: ForecastAudit = field(init=False)
     stale_: int = 0
@@ -170,10 +176,7 @@ class HASSequence:
             self.stale_ += 1
         ellipses = self.ellipses(world.tick, source_tick, forecast)
         self.audit.record(world.tick, ellipses)
-        if self.members is None:
-            reflex = extrapolate(world.defender_pos, world.defender_vel, self.reflex_ticks)
-        else:
-            reflex = self.members(world, self.reflex_ticks)
+        reflex = self.members(world, self.reflex_ticks)
         self.reflex_audit.record(world.tick, reflex)
         hazard = EllipseHazard(
             ellipses,
