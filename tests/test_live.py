@@ -72,7 +72,10 @@ async def foxglove_client(port: int, deadline: float, wanted: tuple[str, ...] = 
     async with ws:
         subscribed: dict[int, str] = {}
         while time.monotonic() < deadline and len(got["messages"]) < len(wanted):
-            frame = await asyncio.wait_for(ws.recv(), max(0.1, deadline - time.monotonic()))
+            try:
+                frame = await asyncio.wait_for(ws.recv(), max(0.1, deadline - time.monotonic()))
+            except websockets.ConnectionClosed:  # the episode ended: the caller asserts on what arrived
+                break
             if isinstance(frame, str):
                 op = json.loads(frame)
                 got.setdefault("ops", []).append(op["op"])
@@ -96,8 +99,9 @@ def live_episode(tmp_path_factory):
     folder = tmp_path_factory.mktemp("live")
     record, port = folder / "live.mcap", free_port()
     env = {**os.environ, "ROS_DOMAIN_ID": "88"}
+    # a 5-s observation phase leaves the 30-s episode 25 s of plans and estimates to serve
     args = ["run", "--planner", "dss1_cem", "--scenario", "hard", "--defenders", "24", "--time-limit-s", "30"]
-    args += ["--record", str(record), "--live", "--live-port", str(port)]
+    args += ["--model-param", "observe_ticks:=300", "--record", str(record), "--live", "--live-port", str(port)]
     master, slave = pty.openpty()
     proc = subprocess.Popen([CLI, *args], env=env, stdout=subprocess.PIPE, stderr=slave, text=True)
     os.close(slave)
@@ -125,6 +129,7 @@ def live_episode(tmp_path_factory):
     reader.join(timeout=10)
     os.close(master)
     assert proc.returncode == 0, terminal.decode(errors="replace")[-3000:]
+    assert set(got["messages"]) == set(WANTED), (sorted(got["messages"]), terminal.decode(errors="replace")[-3000:])
     return {"client": got, "terminal": terminal.decode(errors="replace"), "stdout": out, "record": record}
 
 

@@ -69,11 +69,6 @@ class LiveView(Node):
                 "the live view listens on %s: anyone who can reach it sees the episode (no authentication)",
                 p["host"],
             )
-        try:
-            self.server = foxglove.start_server(name="swarm-infiltration", host=p["host"], port=p["port"])
-        except Exception as exc:  # the SDK raises its own error types for a busy port or a bad address
-            raise UsageError(f"parameter 'host'/'port' = {p['host']}:{p['port']} cannot be served: {exc}") from None
-        self.get_logger().info("Foxglove live view on ws://%s:%d", p["host"], self.server.port)
         self.inputs = SceneInputs()
         self.newest: dict[str, bytes] = {}
         self.skipped: Counter[str] = Counter()
@@ -88,6 +83,13 @@ class LiveView(Node):
             DiagnosticArray, "/diagnostics", self.on_diagnostics, QOS_DEFAULT.with_depth(VIEW_DEPTH)
         )
         self.scene = SceneUpdateChannel(SCENE_TOPIC)
+        # every channel exists before the server starts: a client that connects gets them in its first
+        # advertisement (the SDK answers "Unknown channel ID" to a subscription that overtakes a later one)
+        try:
+            self.server = foxglove.start_server(name="swarm-infiltration", host=p["host"], port=p["port"])
+        except Exception as exc:  # the SDK raises its own error types for a busy port or a bad address
+            raise UsageError(f"parameter 'host'/'port' = {p['host']}:{p['port']} cannot be served: {exc}") from None
+        self.get_logger().info("Foxglove live view on ws://%s:%d", p["host"], self.server.port)
         self.scenes = 0
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
         self.create_timer(1.0 / p["scene_rate_hz"], self.publish_scene)
@@ -157,6 +159,8 @@ class LiveView(Node):
         if not self.scene.has_sinks():
             return
         self.update_inputs()
+        if self.inputs.world is None:  # nothing to draw before the first world state
+            return
         self.scene.log(scene_update(self.inputs))
         self.scenes += 1
 
