@@ -22,8 +22,9 @@ from timing import median_ms
 
 from attacker_planner.kinematics import sample_actions
 from attacker_planner.montecarlo import MonteCarloPlanner, score
+from attacker_planner.patrol_flow import PatrolFlow
 from attacker_planner.sequence import SequencePlanner
-from attacker_planner.sequence_models import DSSSequence, HASSequence
+from attacker_planner.sequence_models import ConstantVelocity, DSSSequence, HASSequence
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_models.has.ellipse import chi2_scale
 from swarm_models.has.forecast import EllipseForecaster
@@ -85,21 +86,22 @@ def numpy_dss(rng, world, scenario, target):
 
 
 def observed(scenario, n: int):
-    """The world after 1200 ticks with ``n`` defenders and the HAS model fed with it."""
+    """The world after 1200 ticks with ``n`` defenders, the HAS model and a patrol flow fed with it."""
     world = reset(scenario, n, np.random.default_rng(n), 0.0)
-    model = EllipseForecaster()
+    model, flow = EllipseForecaster(), PatrolFlow()
     for _ in range(1200):
         world = step(world, np.zeros(2), scenario, 10**9)
         model.observe(world.defender_pos, world.tick)
+        flow.observe(world.tick, world.defender_pos, world.defender_vel)
         if world.tick % 10 == 0:
             model.update()
-    return world, model
+    return world, model, flow
 
 
 def measure(scenario, target: np.ndarray, n: int, repeats: int) -> tuple[float, ...]:
     """Median ms of HAS, numpy HAS and DSS plan cycles, the slowest DSS cycle (a full re-simulation) and the
     median numpy DSS cycle, with ``n`` defenders."""
-    world, model = observed(scenario, n)
+    world, model, _ = observed(scenario, n)
     ellipses = model.predict()
     planner = MonteCarloPlanner(np.random.default_rng(0))
     rng = np.random.default_rng(1)
@@ -133,14 +135,18 @@ def measure(scenario, target: np.ndarray, n: int, repeats: int) -> tuple[float, 
 
 def measure_sequence(scenario, n: int, budget_ms: float, cycles: int = 60) -> dict[str, tuple]:
     """Per model: (median, p95, worst) ms of whole sequence-search cycles and the median candidates per cycle."""
-    world, model = observed(scenario, n)
+    world, model, flow = observed(scenario, n)
     centre = world.defender_pos.mean(axis=0)
     edge = centre + [np.ptp(world.defender_pos[:, 0]) / 2 + 40.0, 0.0]  # just outside the swarm, facing it
     source, forecast = model.forecast_tick_, model.predict()
     out = {}
-    for name in ("HAS", "DSS"):
+    for name in ("HAS", "HAS flow", "DSS"):
         planner = SequencePlanner(np.random.default_rng(0), budget_s=budget_ms / 1e3)
-        sequence = DSSSequence(planner) if name == "DSS" else HASSequence(planner, chi2_scale(0.999955))
+        if name == "DSS":
+            sequence = DSSSequence(planner)
+        else:  # HAS flow: reflex_forecast:=patrol_flow, its fits (a share each tick) inside the cycles
+            members = flow if name == "HAS flow" else ConstantVelocity()
+            sequence = HASSequence(planner, chi2_scale(0.999955), members=members)
         times, candidates = [], []
         for k in range(cycles):
             tick = world.tick + k
@@ -148,7 +154,7 @@ def measure_sequence(scenario, n: int, budget_ms: float, cycles: int = 60) -> di
                 tick, 0, world.defender_pos, world.defender_vel, edge, VELOCITY, np.array(scenario.target), 10.0, 6.0
             )
             t0 = time.perf_counter()
-            sequence.observe(tick, world.defender_pos)
+            sequence.observe(tick, world.defender_pos, world.defender_vel)
             if name == "DSS":
                 plan = sequence.plan(
                     state, scenario.boids.as_array(), scenario.waypoint_array, world.waypoint_index, time.perf_counter
@@ -185,15 +191,16 @@ def main() -> None:
     print()
     print(f"sequence search (search:=cem), budget {args.budget_ms:g} ms, whole cycles 1 tick apart:")
     print(
-        f"{'defenders':>9} | {'model':>5} | {'cem p50 ms':>10} | {'p95 ms':>7} | {'max ms':>7} | "
+        f"{'defenders':>9} | {'model':>8} | {'cem p50 ms':>10} | {'p95 ms':>7} | {'max ms':>7} | "
         f"{'candidates':>10} | {'paper ms':>8} | {'paper / cem':>11}"
     )
     print("-" * 90)
     for n in (60, 120, 240):
         for name, (p50, p95, worst, cands) in measure_sequence(scenario, n, args.budget_ms).items():
+            base = paper[n][name.split()[0]]
             print(
-                f"{n:>9} | {name:>5} | {p50:>10.1f} | {p95:>7.1f} | {worst:>7.1f} | {cands:>10.0f} | "
-                f"{paper[n][name]:>8.1f} | {paper[n][name] / p50:>10.2f}x"
+                f"{n:>9} | {name:>8} | {p50:>10.1f} | {p95:>7.1f} | {worst:>7.1f} | {cands:>10.0f} | "
+                f"{base:>8.1f} | {base / p50:>10.2f}x"
             )
 
 

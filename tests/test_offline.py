@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from attacker_planner.naive import flee_accel
-from swarm_infiltration.offline import OfflineEpisode
+from swarm_infiltration.offline import ExactMembers, OfflineEpisode
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import Outcome, reset, step
@@ -55,9 +55,10 @@ def test_the_exact_members_forecast_is_the_swarms_own_future():
     for _ in range(300):
         world = step(world, np.zeros(2), episode.scenario, 10**6)
     episode.world_ = world  # the attacker is 3500 px away: the defenders do not see it
-    forecast = episode._exact_members(episode._arrays(world), 40)
+    members = episode.decider.sequence.members
+    forecast = members(episode._arrays(world), 40)
     assert forecast.shape == (40, 30, 2)
     for t in range(40):
         world = step(world, np.zeros(2), episode.scenario, 10**6)
         np.testing.assert_allclose(forecast[t], world.defender_pos, atol=1e-9)
-    assert episode.decider.sequence.members == episode._exact_members
+    assert isinstance(members, ExactMembers) and members.episode is episode

@@ -145,7 +145,7 @@ def _gap_episode(search: str, seed: int, start: int) -> Outcome | None:
     end = world.tick + 1500
     while world.outcome is None and world.tick < end:
         if search == "cem":
-            sequence.observe(world.tick, world.defender_pos)
+            sequence.observe(world.tick, world.defender_pos, world.defender_vel)
             plan = sequence.plan(arrays(world, scenario), params, waypoints, world.waypoint_index, None)
             action = plan.action
         else:

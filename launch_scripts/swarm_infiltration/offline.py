@@ -30,7 +30,6 @@ from threadpoolctl import threadpool_limits
 from attacker_planner.decision import Decider, estimate_of, forecast_of
 from attacker_planner.episode_graph import MONTE_CARLO, OBSERVE_TICKS, SEQUENCE, model_of
 from attacker_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
-from attacker_planner.sequence_models import constant_velocity
 from swarm_infiltration.recording import LEAD_TICKS, dss_errors, has_coverage
 from swarm_models.dss import DSSModel
 from swarm_models.has.forecast import EllipseForecaster
@@ -57,13 +56,30 @@ def _percentiles(values: list[float], name: str) -> dict[str, float | None]:
 
 
 @dataclass
+class ExactMembers:
+    """The seen defenders over the next ticks as the true swarm of ``episode`` moves them, without the attacker
+    (the waypoint index is the episode's own): ``OfflineEpisode(exact_members=True)``'s forecast."""
+
+    episode: OfflineEpisode
+
+    def observe(self, tick: int, defender_pos: np.ndarray, defender_vel: np.ndarray) -> None:
+        pass
+
+    def __call__(self, state: WorldArrays, ticks: int) -> np.ndarray:
+        world, sc = self.episode.world_, self.episode.scenario
+        current = world.waypoint_index if world is not None else 0
+        boids = sc.boids.as_array()[None]
+        return simulate_swarm(state.defender_pos, state.defender_vel, current, sc.waypoint_array, boids, ticks)[:, 0]
+
+
+@dataclass
 class OfflineEpisode:
     """One episode of ``planner`` (a name of :data:`attacker_planner.episode_graph.PLANNERS`) on ``scenario``.
 
     ``exact_members`` (a what-if for research, HAS's sequence search only): the seen defenders' forecast
-    over the planner's reflex ticks is the true defender-only simulation from the true state (the scenario's
-    parameters, waypoints and waypoint index) instead of constant velocity; it measures what HAS's plans
-    lack, not what an attacker can know (``benchmarks/has_member_oracle.py``, docs/results).
+    over the planner's reflex ticks is the true defender-only simulation from the true state
+    (:class:`ExactMembers`) instead of the one the ``reflex_forecast`` parameter names; it measures what
+    HAS's plans lack, not what an attacker can know (``benchmarks/has_members.py``, docs/results).
     """
 
     scenario: Scenario
@@ -87,7 +103,7 @@ class OfflineEpisode:
         if learns:
             p["search"] = "cem" if self.planner in SEQUENCE else "paper"
         p.update(self.planner_params)
-        self.decider = Decider(p, self._exact_members if self.exact_members else constant_velocity)
+        self.decider = Decider(p, ExactMembers(self) if self.exact_members else None)
         self.world_: World | None = None
         self.model_kind = model_of(self.planner) if learns else None
         if self.model_kind == "has":
@@ -108,14 +124,6 @@ class OfflineEpisode:
             sc.target_radius,
             sc.capture_radius,
         )
-
-    def _exact_members(self, state: WorldArrays, ticks: int) -> np.ndarray:
-        """The seen defenders of ``state`` over the next ``ticks`` ticks as the true swarm moves them, without
-        the attacker (the waypoint index is the episode's own)."""
-        current = self.world_.waypoint_index if self.world_ is not None else 0
-        sc = self.scenario
-        boids = sc.boids.as_array()[None]
-        return simulate_swarm(state.defender_pos, state.defender_vel, current, sc.waypoint_array, boids, ticks)[:, 0]
 
     def _model_update(self) -> Any | None:
         """One model cycle from the newest state: the message the model node would publish, or None."""

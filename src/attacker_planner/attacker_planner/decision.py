@@ -18,8 +18,9 @@ import numpy as np
 from attacker_planner.kinematics import rollout_paths
 from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.naive import flee_accel, naive_accel
+from attacker_planner.patrol_flow import PatrolFlow
 from attacker_planner.sequence import SequencePlan, SequencePlanner
-from attacker_planner.sequence_models import DSSSequence, HASSequence, MemberForecast, constant_velocity
+from attacker_planner.sequence_models import ConstantVelocity, DSSSequence, HASSequence, MemberForecast
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_models.has.ellipse import chi2_scale
 from swarm_msgs_py.convert import MalformedMessageError, WorldArrays, unpack_ellipse_forecast
@@ -33,12 +34,12 @@ LIVE = ("rollouts", "budget_ms", "failure_cost", "encounter_ticks")
 
 class Decider:
     """One planner's decisions, configured by the planner node's parameters ``p`` (name -> value);
-    ``members``: the sequence search's forecast of the seen defenders with HAS (default: constant velocity,
-    :class:`~attacker_planner.sequence_models.HASSequence`)."""
+    ``members``: the sequence search's forecast of the seen defenders with HAS
+    (:class:`~attacker_planner.sequence_models.HASSequence`; default: the one ``reflex_forecast`` names)."""
 
-    def __init__(self, p: dict[str, Any], members: MemberForecast = constant_velocity) -> None:
+    def __init__(self, p: dict[str, Any], members: MemberForecast | None = None) -> None:
         self.p = p
-        self.members = members
+        self.given_members = members
         self.kind = p["planner"]
         self.mc = MonteCarloPlanner(
             np.random.default_rng(p["seed"]), p["rollouts"], p["horizon"], p["action_magnitude"]
@@ -77,7 +78,14 @@ class Decider:
         )
         if self.kind == "dss":
             return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])
-        return HASSequence(planner, chi2_scale(p["has_confidence"]), p["reflex_ticks"], self.members)
+        return HASSequence(planner, chi2_scale(p["has_confidence"]), p["reflex_ticks"], self._members())
+
+    def _members(self) -> MemberForecast:
+        if self.given_members is not None:
+            return self.given_members
+        if self.p["reflex_forecast"] == "patrol_flow":
+            return PatrolFlow(ticks=self.p["reflex_ticks"], seed=self.p["seed"])
+        return ConstantVelocity()
 
     def warm_up(self) -> None:
         """Compile (or load) the rollout kernels before the episode, so that the first plan is not late."""
@@ -103,7 +111,7 @@ class Decider:
     def observe(self, world: Any) -> None:
         """Every state, whether planned from or not (the sequence search measures its forecasts' error)."""
         if self.sequence is not None:
-            self.sequence.observe(world.tick, world.defender_pos)
+            self.sequence.observe(world.tick, world.defender_pos, world.defender_vel)
 
     def plan(self, world: Any, model: dict[str, Any] | None, clock: Callable[[], float] | None) -> np.ndarray:
         """The acceleration for ``world`` given the newest model output (None before the first)."""

@@ -120,6 +120,15 @@ PARAMETERS = (
         ),
     ),
     ParameterSpec(
+        "reflex_forecast",
+        "constant_velocity",
+        ParameterDescriptor(
+            "cem, HAS: the observed defenders' forecast over reflex_ticks: constant_velocity or patrol_flow (where "
+            "the swarm's members went before from the same place and velocity, learned in the run)",
+            choices=("constant_velocity", "patrol_flow"),
+        ),
+    ),
+    ParameterSpec(
         "has_confidence",
         PAPER_CONFIDENCE,
         ParameterDescriptor("cem, HAS: the model's ellipse confidence", from_value=0.5, to_value=0.99999999),

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -30,13 +30,24 @@ from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_sim import kernels
 
-MemberForecast = Callable[[Any, int], np.ndarray]
-"""The seen defenders' positions over the next ticks, (world, ticks) -> (ticks, N, 2)."""
+
+class MemberForecast(Protocol):
+    """The seen defenders' positions over the next ticks, (world, ticks) -> (ticks, N, 2), from what it
+    ``observe``-d of every state."""
+
+    def observe(self, tick: int, defender_pos: np.ndarray, defender_vel: np.ndarray) -> None: ...
+
+    def __call__(self, world: Any, ticks: int) -> np.ndarray: ...
 
 
-def constant_velocity(world: Any, ticks: int) -> np.ndarray:
-    """The seen defenders of ``world`` moved on at constant velocity (:func:`extrapolate`)."""
-    return extrapolate(world.defender_pos, world.defender_vel, ticks)
+class ConstantVelocity:
+    """The seen defenders of ``world`` moved on at constant velocity (:func:`extrapolate`); learns nothing."""
+
+    def observe(self, tick: int, defender_pos: np.ndarray, defender_vel: np.ndarray) -> None:
+        pass
+
+    def __call__(self, world: Any, ticks: int) -> np.ndarray:
+        return extrapolate(world.defender_pos, world.defender_vel, ticks)
 
 
 BASE_SIGMA = 0.3
@@ -101,7 +112,7 @@ class DSSSequence:
         self.near = SwarmForecast(self.fresh_ticks, self.fresh_every, chunk=self.fresh_ticks)
         self.audit = ForecastAudit(defender_error)
 
-    def observe(self, tick: int, defender_pos: np.ndarray) -> None:
+    def observe(self, tick: int, defender_pos: np.ndarray, defender_vel: np.ndarray) -> None:
         """Measure the forecasts made earlier against the swarm observed at ``tick``."""
         self.audit.observe(tick, defender_pos)
 
@@ -142,13 +153,14 @@ class HASSequence:
     """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1), with the
     observed defenders extrapolated for ``reflex_ticks`` where a few ticks decide; both widened by their own
     error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the extrapolation's). ``members``
-    is that forecast of the seen defenders, (world, ticks) -> (ticks, N, 2): constant velocity, or another
-    (the offline loop's exact one, :class:`swarm_infiltration.offline.OfflineEpisode`)."""
+    is that forecast of the seen defenders: learned from the patrol's flow
+    (:class:`~attacker_planner.patrol_flow.PatrolFlow`), constant velocity, or another (the offline loop's
+    exact one, :class:`swarm_infiltration.offline.OfflineEpisode`)."""
 
     planner: SequencePlanner
     c_prime: float
     reflex_ticks: int = 60
-    members: MemberForecast = constant_velocity
+    members: MemberForecast = field(default_factory=ConstantVelocity)
     audit: ForecastAudit = field(init=False)
     reflex_audit: ForecastAudit = field(init=False)
     stale_: int = 0
@@ -158,9 +170,10 @@ class HASSequence:
         lags = tuple(lag for lag in (5, 10, 20, 30, 45, 60, 90) if lag < self.reflex_ticks) + (self.reflex_ticks,)
         self.reflex_audit = ForecastAudit(defender_error, lags=lags, every=5, prior_per_tick=0.3)
 
-    def observe(self, tick: int, defender_pos: np.ndarray) -> None:
+    def observe(self, tick: int, defender_pos: np.ndarray, defender_vel: np.ndarray) -> None:
         self.audit.observe(tick, defender_pos)
         self.reflex_audit.observe(tick, defender_pos)
+        self.members.observe(tick, defender_pos, defender_vel)
 
     def ellipses(self, tick: int, source_tick: int, forecast: np.ndarray) -> np.ndarray:
         """The forecast's ellipses for ticks tick+1 .. tick+H (the last one held beyond its end)."""

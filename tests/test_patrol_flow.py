@@ -1,0 +1,88 @@
+"""HAS's learned member forecast (attacker_planner.patrol_flow): where the swarm's members went before from the
+same place and velocity, against constant velocity, on swarms unlike the built-ins as well."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from attacker_planner.decision import Decider
+from attacker_planner.patrol_flow import PatrolFlow
+from attacker_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
+from attacker_planner.sequence_models import ConstantVelocity
+from swarm_infiltration.member_error import member_errors
+from swarm_msgs_py.convert import WorldArrays
+from swarm_sim.random_scenario import random_scenario
+from swarm_sim.scenario import load_scenario
+
+
+def state(tick: int, pos: np.ndarray, vel: np.ndarray) -> WorldArrays:
+    return WorldArrays(tick, 0, pos, vel, np.zeros(2), np.zeros(2), np.array([1.0, 1.0]), 10.0, 6.0)
+
+
+@pytest.mark.parametrize(
+    "scenario", [load_scenario("hard"), random_scenario(3), random_scenario(5)], ids=lambda s: s.name
+)
+def test_the_patrol_flow_places_the_members_better_than_constant_velocity(scenario):
+    forecasts = {"flow": lambda: PatrolFlow(seed=1), "constant velocity": ConstantVelocity}
+    errors = member_errors(scenario, 120, 1, forecasts)
+    flow, still = errors["flow"], errors["constant velocity"]
+    assert flow[10] < still[10]
+    assert flow[30] < 0.7 * still[30] and flow[60] < 0.5 * still[60], errors
+
+
+def test_before_its_first_fit_the_patrol_flow_is_constant_velocity():
+    rng = np.random.default_rng(0)
+    flow, pos, vel = PatrolFlow(), rng.uniform(0, 900, (20, 2)), rng.normal(0, 1, (20, 2))
+    for tick in range(61):  # the first window of 60 ticks is not whole yet
+        flow.observe(tick, pos + 2.0 * tick * vel, vel)
+    now = state(60, pos + 120.0 * vel, vel)
+    assert not flow.fitted
+    np.testing.assert_array_equal(flow(now, 60), ConstantVelocity()(now, 60))
+
+
+def test_the_patrol_flow_learns_uniform_motion_and_restarts_for_another_swarm():
+    rng = np.random.default_rng(1)
+    pos, vel = rng.uniform(0, 900, (30, 2)), np.tile([0.5, -0.25], (30, 1))
+    flow = PatrolFlow(memory_ticks=400)
+    for tick in range(200):
+        flow.observe(tick, pos + 2.0 * tick * vel, vel)
+    assert flow.fitted
+    now = state(199, pos + 398.0 * vel, vel)
+    # within what linear interpolation between the 5-tick knots of the residual leaves
+    np.testing.assert_allclose(flow(now, 60), ConstantVelocity()(now, 60), atol=0.25)
+    flow.observe(200, pos[:10], vel[:10])  # a swarm of another size: no history of it yet
+    assert not flow.fitted
+
+
+def test_the_patrol_flow_never_learns_across_a_gap_in_the_states():
+    # the swarm jumps 500 px while ticks 100-109 are missing: a window across the gap would teach that jump
+    rng = np.random.default_rng(2)
+    pos, vel = rng.uniform(0, 900, (30, 2)), np.tile([0.5, 0.0], (30, 1))
+    flow = PatrolFlow(memory_ticks=400, refit_every=20)
+    for tick in [*range(100), *range(110, 300)]:
+        jump = 500.0 if tick >= 110 else 0.0
+        flow.observe(tick, pos + 2.0 * tick * vel + jump, vel)
+    now = state(299, pos + 598.0 * vel + 500.0, vel)
+    assert flow.fitted
+    np.testing.assert_allclose(flow(now, 60), ConstantVelocity()(now, 60), atol=0.25)
+
+
+def test_a_swarm_too_large_to_keep_a_window_of_stays_at_constant_velocity():
+    rng = np.random.default_rng(3)
+    pos, vel = rng.uniform(0, 900, (1000, 2)), rng.normal(0, 1, (1000, 2))
+    flow = PatrolFlow(history_pairs=50_000)  # 50 ticks of 1000 defenders: less than one 60-tick window
+    for tick in range(200):
+        flow.observe(tick, pos + 2.0 * tick * vel, vel)
+    now = state(199, pos + 398.0 * vel, vel)
+    assert not flow.fitted
+    np.testing.assert_array_equal(flow(now, 60), ConstantVelocity()(now, 60))
+
+
+def test_the_planner_parameter_reflex_forecast_picks_the_member_forecast():
+    p = {spec.name: spec.default for spec in PLANNER_PARAMETERS}
+    p.update(planner="has", search="cem")
+    assert isinstance(Decider(p).sequence.members, ConstantVelocity)
+    p["reflex_forecast"] = "patrol_flow"
+    members = Decider(p).sequence.members
+    assert isinstance(members, PatrolFlow) and members.ticks == p["reflex_ticks"]
