@@ -228,9 +228,13 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
         QOS_RELIABLE_LATEST,
     )
     try:
-        replay = subprocess.Popen([CLI, "replay", str(record), "--topics", "/swarm/state"], env=node_env)
+        # at a quarter of the speed, so that the model, which updates on every sample here, never falls behind
+        # and skips one (the live run had the whole machine; this one shares it with the replay and the test)
+        replay = subprocess.Popen(
+            [CLI, "replay", str(record), "--topics", "/swarm/state", "--rate", "0.25"], env=node_env
+        )
         assert spin_until(context, lambda: replay.poll() is not None, timeout=120)
-        spin_until(context, lambda: max(replayed, default=0) >= max(live), timeout=20)
+        spin_until(context, lambda: max(replayed, default=0) >= max(live), timeout=60)
     finally:
         model.send_signal(signal.SIGINT)
         model.wait(timeout=30)

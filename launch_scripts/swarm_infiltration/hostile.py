@@ -142,6 +142,11 @@ class HostilePeer:
         self.sent: Counter[str] = Counter()
         topics = {topic for topic, _ in (*KINDS.values(), *HUGE.values())}
         self.pubs = {t: node.create_publisher(message_type(BY_NAME[t].type), t, BY_NAME[t].qos) for t in topics}
+        # the huge messages on writers of their own: with the topics' depth 1, the next round's small message
+        # on a shared writer replaced a huge one before its fragments were through on a slow machine
+        self.huge_pubs = {
+            t: node.create_publisher(message_type(BY_NAME[t].type), t, BY_NAME[t].qos) for t, _ in HUGE.values()
+        }
         node.create_subscription(WorldState, "/swarm/state", self._on_state, BY_NAME["/swarm/state"].qos, sent_at=True)
 
     def _on_state(self, msg: Any, sent_ns: int) -> None:
@@ -168,7 +173,7 @@ class HostilePeer:
             return False
         corrupted: set[str] = set()
         for kind, topic, msg in self._round():
-            self.pubs[topic].publish(msg)
+            (self.huge_pubs if kind in HUGE else self.pubs)[topic].publish(msg)
             self.sent[kind] += 1
             if topic not in corrupted:
                 corrupted.add(topic)
