@@ -13,6 +13,16 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """One BLAS thread in the test process, as in the nodes (swarm_msgs_py.runtime.spin): on small matrices
+    a second one only spins, taking a core from the node processes a test runs beside it."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+
+
 # Domains 0-101 as ARCHITECTURE.md asks; offset by the pid so that two test runs on one host rarely meet.
 _DOMAINS = itertools.cycle([(os.getpid() + k) % 100 + 1 for k in range(100)])
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from swarm_models.has import forecast as forecast_module
 from swarm_models.has.ellipse import Ellipse, chi2_scale, coverage, fit_ellipse, inside
@@ -81,7 +83,8 @@ def test_failed_fits_fall_back_and_never_raise(monkeypatch):
 
 
 def medium_100_run(seed: int):
-    """A seeded 60 s medium run with 100 defenders: coverage of observed and predicted ellipses."""
+    """A seeded 60 s medium run with 100 defenders: coverage of observed and predicted ellipses, and the
+    model's count of failed fits."""
     scenario = load_scenario("medium")
     world = reset(scenario, 100, np.random.default_rng(seed), 0.0)
     model = EllipseForecaster()
@@ -98,7 +101,7 @@ def medium_100_run(seed: int):
         if world.tick % 10 == 0 and model.update():
             forecasts[world.tick] = model.predict()
             assert np.all(forecasts[world.tick][:, 2:4] > 0)
-    return observed, predicted, model
+    return observed, predicted, model.failures_
 
 
 @pytest.mark.slow
@@ -106,11 +109,12 @@ def test_coverage_on_medium_with_100_defenders():
     """Paper figure 8b: always above 90 % of the swarm in the observed ellipses, at least 60 % in the
     predicted ones. One seed's 13-s figure varies (0.58-0.69 on seeds 0-2), so the predictions are pooled
     over seeds 0-2. Measured: 1 s 0.92-0.94, 5 s 0.72-0.80, 13 s 0.62 pooled."""
-    runs = [medium_100_run(seed) for seed in range(3)]
+    with ProcessPoolExecutor(3, initializer=threadpool_limits, initargs=(1,)) as pool:  # the seeds at once,
+        runs = list(pool.map(medium_100_run, range(3)))  # one BLAS thread each (more only spin on small fits)
     assert min(min(observed) for observed, _, _ in runs) > 0.90
     means = {lead: float(np.mean([c for _, predicted, _ in runs for c in predicted[lead]])) for lead in runs[0][1]}
     assert means[60] >= 0.85 and means[300] >= 0.65 and means[780] >= 0.60
-    assert all(model.failures_ == 0 for _, _, model in runs)
+    assert all(failures == 0 for _, _, failures in runs)
 
 
 def test_has_stays_current_under_a_slow_fit(monkeypatch):

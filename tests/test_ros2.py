@@ -136,9 +136,10 @@ def test_our_type_hashes_equal_the_ones_rosidl_computes(workspace, name):
 
 def test_ros2_topic_echo_reads_the_world_state(workspace, node_env, domain_id):
     sim = start(["swarm-sim", "--ros-args", "-p", "defenders:=12", "-p", "time_limit_s:=600.0"], node_env)
-    try:
-        state = ros2(workspace, domain_id, "topic", "echo", "--once", "--no-daemon", "/swarm/state", timeout=90)
-        status = ros2(workspace, domain_id, "topic", "echo", "--once", "--no-daemon", "/episode/status", timeout=90)
+    echo = ("topic", "echo", "--once", "--no-daemon")
+    try:  # with the type named, echo waits for the publisher (without, it gives up if discovery is not done)
+        state = ros2(workspace, domain_id, *echo, "/swarm/state", "swarm_msgs/msg/WorldState", timeout=90)
+        status = ros2(workspace, domain_id, *echo, "/episode/status", "swarm_msgs/msg/EpisodeStatus", timeout=90)
     finally:
         stop(sim)
     assert "tick:" in state and "defender_x:" in state and "capture_radius: 6.0" in state, state

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw
 
-from attacker_planner.decision import estimate_of
+from attacker_planner.model_outputs import estimate_of
 from swarm_infiltration.recording import Recording, RecordingError, read_recording
 from swarm_infiltration.scene import ellipse_outline
 from swarm_msgs_py.convert import stamp_ns, unpack_ellipse_forecast
@@ -207,25 +207,6 @@ def render_animation(
         count = write_gif(frames, fps, out)
     elapsed = time.perf_counter() - started
     return {"file": str(out), "frames": count, "frames_per_s": count / elapsed if elapsed > 0 else math.inf}
-
-
-def add_parser(sub: Any) -> None:
-    cmd = sub.add_parser("render", help="animate a recording to MP4 (with ffmpeg) or GIF")
-    cmd.add_argument("file", help="MCAP recording")
-    cmd.add_argument("--out", required=True, type=Path, help="run.mp4 or run.gif")
-    cmd.add_argument("--fps", type=_positive, default=30.0, help="frames per second of the animation (30)")
-    cmd.add_argument("--speed", type=_positive, default=2.0, help="sim seconds per animation second (2)")
-    cmd.add_argument("--width", type=int, choices=range(64, 4097), metavar="PX", default=640, help="width (640)")
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected a positive number")
-    return value
 
 
 def render_command(args: argparse.Namespace) -> int:

@@ -18,16 +18,27 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import signal
 import sys
+from importlib import import_module
 from pathlib import Path
 
 from attacker_planner.episode_graph import DEFAULT_PLANNER, PLANNERS
-from swarm_infiltration import animate, plots, recording, rl_agents, scenarios, trace
-from swarm_infiltration import sweep as sweeping
-from swarm_infiltration.launcher import Episode, EpisodeConfig, EpisodeFailedError, EpisodeInterruptedError
-from swarm_infiltration.live import live_warning
+from swarm_infiltration import rl_agents, scenarios
 from swarm_sim.scenario import ScenarioError, load_scenario
+
+COMMANDS = {
+    "replay": ("swarm_infiltration.recording", "replay_command"),
+    "report": ("swarm_infiltration.recording", "report_command"),
+    "trace": ("swarm_infiltration.trace", "trace_command"),
+    "plot": ("swarm_infiltration.plots", "plot_command"),
+    "scenario": ("swarm_infiltration.scenarios", "scenario_command"),
+    "render": ("swarm_infiltration.animate", "render_command"),
+    "rl": ("swarm_infiltration.rl_agents", "rl_command"),
+}
+"""Each command's module and function, imported only when that command runs (matplotlib, statsmodels and the
+numba kernels take seconds to load; a usage error or a report should not wait for them)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -70,6 +81,16 @@ def _port(text: str) -> int:
         value = -1
     if not 0 <= value <= 65535:
         raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected a TCP port in [0, 65535]")
+    return value
+
+
+def _positive_finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected a positive number")
     return value
 
 
@@ -138,7 +159,12 @@ def parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="figures 5-9 and the results table of a sweep folder")
     plot.add_argument("folder", type=Path)
     scenarios.add_parser(sub)
-    animate.add_parser(sub)
+    render = sub.add_parser("render", help="animate a recording to MP4 (with ffmpeg) or GIF")
+    render.add_argument("file", help="MCAP recording")
+    render.add_argument("--out", required=True, type=Path, help="run.mp4 or run.gif")
+    render.add_argument("--fps", type=_positive_finite, default=30.0, help="frames per second of the animation (30)")
+    render.add_argument("--speed", type=_positive_finite, default=2.0, help="sim seconds per animation second (2)")
+    render.add_argument("--width", type=int, choices=range(64, 4097), metavar="PX", default=640, help="width (640)")
     rl_agents.add_parser(sub, _positive)
     return top
 
@@ -159,6 +185,9 @@ def run_command(args: argparse.Namespace) -> int:
     if args.record and not Path(args.record).resolve().parent.is_dir():
         print(f"swarm-infiltration run: error: --record {args.record!r}: folder does not exist", file=sys.stderr)
         return 2
+    from swarm_infiltration.launcher import Episode, EpisodeConfig, EpisodeFailedError, EpisodeInterruptedError
+    from swarm_infiltration.live import live_warning
+
     config = EpisodeConfig(
         scenario=args.scenario,
         defenders=args.defenders,
@@ -215,6 +244,8 @@ def sweep_command(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 2
+    from swarm_infiltration import sweep as sweeping
+
     specs = sweeping.plan_episodes(
         args.scenarios,
         args.defenders,
@@ -276,18 +307,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.command == "run":
         return run_command(args)
-
-    commands = {
-        "replay": recording.replay_command,
-        "report": recording.report_command,
-        "trace": trace.trace_command,
-        "sweep": sweep_command,
-        "plot": plots.plot_command,
-        "scenario": scenarios.scenario_command,
-        "render": animate.render_command,
-        "rl": rl_agents.rl_command,
-    }
-    return commands[args.command](args)
+    if args.command == "sweep":
+        return sweep_command(args)
+    module, function = COMMANDS[args.command]
+    return getattr(import_module(module), function)(args)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ import numpy as np
 from foxglove import Channel, Schema
 from foxglove.channels import SceneUpdateChannel
 
-from attacker_planner.decision import estimate_of
+from attacker_planner.model_outputs import estimate_of
 from swarm_infiltration.progress import PHASES
 from swarm_infiltration.scene import SceneInputs, scene_update
 from swarm_msgs_py.convert import MalformedMessageError, unpack_ellipse_forecast, unpack_world_state

@@ -27,8 +27,9 @@ import numba
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from attacker_planner.decision import Decider, estimate_of, forecast_of
+from attacker_planner.decision import Decider
 from attacker_planner.episode_graph import MONTE_CARLO, OBSERVE_TICKS, SEQUENCE, model_of
+from attacker_planner.model_outputs import estimate_of, forecast_of
 from attacker_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
 from swarm_infiltration.recording import LEAD_TICKS, dss_errors, has_coverage
 from swarm_models.dss import DSSModel

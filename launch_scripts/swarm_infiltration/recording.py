@@ -29,11 +29,10 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from attacker_planner.decision import estimate_of
+from attacker_planner.model_outputs import estimate_of
 from swarm_infiltration.launcher import exit_description
 from swarm_infiltration.live import live_warning
 from swarm_infiltration.recorder import METADATA_NAME
-from swarm_infiltration.render import render
 from swarm_models.dss import normalised_squared_error
 from swarm_models.has.ellipse import Ellipse, coverage
 from swarm_msgs_py.convert import (
@@ -383,6 +382,8 @@ def report_command(args: argparse.Namespace) -> int:
             return 2
     result = report(rec)
     if args.png:
+        from swarm_infiltration.render import render  # matplotlib: a second to import, only for --png
+
         render(rec, result, Path(args.png))
         result["png"] = args.png
     if args.json:

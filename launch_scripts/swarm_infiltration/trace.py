@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from attacker_planner.decision import estimate_of
+from attacker_planner.model_outputs import estimate_of
 from attacker_planner.sequence_models import interaction_forecast
 from swarm_infiltration.recording import read_recording
 from swarm_msgs_py.convert import unpack_ellipse_forecast

@@ -4,8 +4,7 @@ section 3.3, or our sequence search, :mod:`attacker_planner.sequence`). The node
 (:mod:`attacker_planner.planner_node`) wires it to topics; the offline episode loop
 (:mod:`swarm_infiltration.offline`) drives it directly. Pure apart from the clock it is given.
 
-Model outputs arrive as messages and are read by :func:`forecast_of` (HAS) and :func:`estimate_of` (DSS),
-which reject inconsistent ones as malformed.
+Model outputs arrive as messages and are read by :mod:`attacker_planner.model_outputs`.
 """
 
 from __future__ import annotations
@@ -23,9 +22,8 @@ from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.sequence_models import ConstantVelocity, DSSSequence, HASSequence, MemberForecast
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_models.has.ellipse import chi2_scale
-from swarm_msgs_py.convert import MalformedMessageError, WorldArrays, unpack_ellipse_forecast
-from swarm_sim.admission import MAX_FORECAST_TICKS, MAX_WAYPOINTS, PARAMETER_LIMIT
-from swarm_sim.params import PARAMETER_NAMES, BoidsParams
+from swarm_msgs_py.convert import WorldArrays
+from swarm_sim.params import BoidsParams
 
 NAIVE = ("naive", "naive_flee")
 LIVE = ("rollouts", "budget_ms", "failure_cost", "encounter_ticks")
@@ -195,36 +193,3 @@ class Decider:
             )
         values.update({f"forecast_error_px.lag_{lag}": e for lag, e in sorted(self.sequence.audit.error_.items())})
         return values
-
-
-def forecast_of(msg: Any) -> dict[str, Any]:
-    """An EllipseForecast as what HAS rollouts need; one without forecast, or longer than
-    :data:`~swarm_sim.admission.MAX_FORECAST_TICKS`, is malformed."""
-    series = unpack_ellipse_forecast(msg, MAX_FORECAST_TICKS)
-    if len(series.forecast) == 0:
-        raise MalformedMessageError("EllipseForecast without forecast")
-    return {"tick": series.source_tick, "forecast": series.forecast}
-
-
-def estimate_of(msg: Any) -> dict[str, Any]:
-    """A SwarmEstimate as what DSS rollouts need; inconsistent, non-finite, oversized or out-of-range
-    estimates are malformed."""
-    names, values = list(msg.parameter_names), np.asarray(msg.parameter_values, dtype=np.float64)
-    if len(names) != len(values) or len(msg.waypoint_x) != len(msg.waypoint_y):
-        raise MalformedMessageError("SwarmEstimate arrays disagree in length", "lengths")
-    if len(msg.waypoint_x) > MAX_WAYPOINTS or len(names) > len(PARAMETER_NAMES):
-        raise MalformedMessageError(
-            f"SwarmEstimate has {len(msg.waypoint_x)} waypoints and {len(names)} parameters; at most "
-            f"{MAX_WAYPOINTS} and {len(PARAMETER_NAMES)} are accepted",
-            "too_large",
-        )
-    wps = np.column_stack([msg.waypoint_x, msg.waypoint_y]).reshape(-1, 2)
-    if not (np.all(np.isfinite(values)) and np.all(np.isfinite(wps))):
-        raise MalformedMessageError("SwarmEstimate holds NaN or inf", "non_finite")
-    if len(wps) == 0 or len(set(names)) != len(names) or not set(names) <= set(PARAMETER_NAMES):
-        raise MalformedMessageError(f"SwarmEstimate without waypoints, or with unknown or repeated parameters {names}")
-    if np.any(values < 0) or np.any(values > PARAMETER_LIMIT):
-        raise MalformedMessageError(f"SwarmEstimate parameters {values.tolist()} outside [0, {PARAMETER_LIMIT:g}]")
-    params = BoidsParams().with_values(**dict(zip(names, values.tolist(), strict=True)))
-    current = msg.current_waypoint if 0 <= msg.current_waypoint < len(wps) else 0
-    return {"tick": msg.source_tick, "params": params, "waypoints": wps, "current": current}

@@ -34,7 +34,8 @@ from typing import Any
 import numba
 import numpy as np
 
-from attacker_planner.decision import LIVE, NAIVE, Decider, estimate_of, forecast_of
+from attacker_planner.decision import LIVE, NAIVE, Decider
+from attacker_planner.model_outputs import estimate_of, forecast_of
 from swarm_models.has.ellipse import PAPER_CONFIDENCE
 from swarm_msgs_py.convert import (
     AccelStamped,

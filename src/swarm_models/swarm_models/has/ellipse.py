@@ -13,7 +13,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.stats import chi2
 
 PAPER_CONFIDENCE = 0.999955
 """The paper's confidence level (section 4.2.2), for which c' = 20."""
@@ -28,10 +27,11 @@ class Ellipse(NamedTuple):
 
 
 def chi2_scale(confidence: float = PAPER_CONFIDENCE) -> float:
-    """c' such that the χ² CDF with 2 degrees of freedom at c' equals ``confidence``."""
+    """c' such that the χ² CDF with 2 degrees of freedom at c' equals ``confidence``: that CDF is
+    ``1 - exp(-c'/2)``, so ``c' = -2 ln(1 - confidence)``."""
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence {confidence!r} is invalid: expected a probability in (0, 1)")
-    return float(chi2.ppf(confidence, df=2))
+    return -2.0 * math.log1p(-confidence)
 
 
 def fit_ellipse(positions: np.ndarray, c_prime: float, previous_theta: float | None = None) -> Ellipse:
