@@ -1,9 +1,10 @@
 """HAS's member forecasts compared: the sequence search with HAS (``has_cem``) in offline episodes
 (:mod:`swarm_infiltration.offline`) with each forecast of the seen defenders over the reflex ticks:
-``constant velocity``; ``patrol flow``, learned in the run (:class:`attacker_planner.patrol_flow.PatrolFlow`,
-the planner's default); and ``exact members``, the true defender-only simulation from the true state
-(``OfflineEpisode(exact_members=True)``: each defender's place over the next second, exact but for its
-reaction to the attacker; a what-if for research, not an attacker: no attacker knows the true swarm).
+``constant velocity`` (the planner's default); ``patrol flow``, learned in the run
+(:class:`attacker_planner.patrol_flow.PatrolFlow`, ``reflex_forecast:=patrol_flow``); and ``exact members``,
+the true defender-only simulation from the true state (``OfflineEpisode(exact_members=True)``: each
+defender's place over the next second, exact but for its reaction to the attacker; a what-if for research,
+not an attacker: no attacker knows the true swarm).
 Everything else (ARIMA's ellipse forecast beyond, cost, search, the measured errors, the charged compute)
 is the same. Per episode the outcome and time to target; per cell and variant the successes, captures,
 timeouts and median time, with Fisher's exact test of each variant against the first (docs/results).

@@ -201,6 +201,8 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
             "60",
             "--time-limit-s",
             "9",
+            "--rate-hz",
+            "30",
             "--record",
             str(record),
             "--model-param",
@@ -210,6 +212,8 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
         live_env,
     )
     assert proc.returncode == 0, proc.stderr
+    # at half the speed, so that the live model, which updates on every sample here, takes every one
+    assert int(json.loads(proc.stdout)["model"]["samples_skipped"]) == 0, proc.stdout
     live = {
         s.source_tick: s
         for s in (unpack_ellipse_forecast(m) for _, m in read_recording(str(record)).decoded("/swarm_model/ellipses"))
@@ -227,11 +231,13 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
         lambda m: replayed.__setitem__(m.source_tick, unpack_ellipse_forecast(m)),
         QOS_RELIABLE_LATEST,
     )
-    try:
-        # at a quarter of the speed, so that the model, which updates on every sample here, never falls behind
-        # and skips one (the live run had the whole machine; this one shares it with the replay and the test)
+    probe = node.create_publisher(message_type("swarm_msgs/msg/WorldState"), "/swarm/state", QOS_RELIABLE_LATEST)
+    try:  # the replay starts once the model listens (it takes seconds to start), or it misses the first states
+        assert spin_until(context, lambda: probe.get_subscription_count() >= 1, timeout=60)
+        # at a quarter of the simulator's usual speed, so that this model never skips a sample either (the
+        # live run had the whole machine; this one shares it with the replay and the test)
         replay = subprocess.Popen(
-            [CLI, "replay", str(record), "--topics", "/swarm/state", "--rate", "0.25"], env=node_env
+            [CLI, "replay", str(record), "--topics", "/swarm/state", "--rate", "0.5"], env=node_env
         )
         assert spin_until(context, lambda: replay.poll() is not None, timeout=120)
         spin_until(context, lambda: max(replayed, default=0) >= max(live), timeout=60)
@@ -303,9 +309,9 @@ def test_the_sequence_search_drives_the_attacker_with_either_model(planner, doma
     """search:=cem over DDS: every acting decision comes from the sequence search (no naive fallback), and its
     diagnostics say what the plan predicts and how many candidates each cycle weighed."""
     env = {**os.environ, "ROS_DOMAIN_ID": domain}
-    proc = cli(
-        ["run", "--planner", planner, "--scenario", "hard", "--defenders", "40", "--time-limit-s", "24", "--json"], env
-    )
+    run = ["run", "--planner", planner, "--scenario", "hard", "--defenders", "40", "--time-limit-s", "14", "--json"]
+    observe = ["--sim-param", "observe_ticks:=300", "--model-param", "observe_ticks:=300"]  # 5 s, not 16.7
+    proc = cli([*run, *observe], env)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
     status = summary["planner_status"]
