@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -162,8 +163,12 @@ def main() -> None:
         for seed in args.seeds
         for variant in args.variants
     ]
+    rows = []
     with ProcessPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(play, jobs))
+        for row in pool.map(play, jobs):  # each as it comes, so that a run cut short still says what it saw
+            rows.append(row)
+            where = f"{row['scenario']} {row['defenders']} seed {row['seed']} {row['variant']}"
+            print(f"{where}: {row['outcome']}, time {_time(row['time_to_target_s'])} s", file=sys.stderr, flush=True)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     limits = f"time limit {args.time_limit_s:g} s, HAS budget {args.has_budget_ms:g} ms"
