@@ -53,8 +53,9 @@ class Observer(Node):
     def on_state(self, msg) -> None:
         world = unpack_world_state(msg)
         self.states.append(world)
-        if self.steer is not None:
-            ax, ay = self.steer(world)
+        command = None if self.steer is None else self.steer(world)
+        if command is not None:
+            ax, ay = command
             cmd = AccelStamped(header=header(world.stamp_ns))
             cmd.accel.linear.x, cmd.accel.linear.y = float(ax), float(ay)
             self.cmd.publish(cmd)
@@ -129,14 +130,19 @@ def test_capture_ends_the_episode(context, node_env, tmp_path):
 
 
 def test_non_finite_commands_are_dropped_and_counted(context, node_env):
-    observer, _ = run_episode(
-        context,
-        node_env,
-        {"defenders": 0, "rate_hz": 600.0, "time_limit_s": 1.0},
-        steer=lambda world: (float("nan"), 0.0),
-    )
+    sent = []
+
+    def steer(world):  # NaN for the first 90 of 120 ticks: all of them arrive before the final diagnostics
+        if world.tick < 90:
+            sent.append(world.tick)
+            return float("nan"), 0.0
+        return None
+
+    observer, _ = run_episode(context, node_env, {"defenders": 0, "rate_hz": 60.0, "time_limit_s": 2.0}, steer=steer)
     values = values_of(observer.diags[-1])
-    assert int(values["commands_dropped"]) > 30 and int(values["commands_received"]) == 0
+    assert int(values["commands_received"]) == 0
+    # every command that arrived was dropped; a reliable keep-last-1 writer may overwrite one under load
+    assert 0.9 * len(sent) <= int(values["commands_dropped"]) <= len(sent) and len(sent) > 45
     assert np.array_equal(observer.states[-1].attacker_vel, [0.0, 0.0])  # nothing reached the attacker
 
 
