@@ -172,6 +172,7 @@ class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner")
         p = self.declare_parameters(PARAMETERS)
+        self.check_undeclared_overrides()  # a mistyped name fails before the kernels compile
         numba.set_num_threads(p["threads"])
         self.decider = Decider(p)
         for name in LIVE:
