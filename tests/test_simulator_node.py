@@ -138,7 +138,8 @@ def test_non_finite_commands_are_dropped_and_counted(context, node_env):
             return float("nan"), 0.0
         return None
 
-    observer, _ = run_episode(context, node_env, {"defenders": 0, "rate_hz": 60.0, "time_limit_s": 2.0}, steer=steer)
+    params = {"defenders": 0, "rate_hz": 60.0, "time_limit_s": 2.0, "observe_ticks": 0}  # commands apply at once
+    observer, _ = run_episode(context, node_env, params, steer=steer)
     values = values_of(observer.diags[-1])
     assert int(values["commands_received"]) == 0
     # every command that arrived was dropped; a reliable keep-last-1 writer may overwrite one under load
