@@ -19,7 +19,7 @@ DEFAULT_PLANNER = "dss1_cem"
 """What an episode uses unless told: the strongest planner of the committed campaign (docs/results)."""
 OBSERVE_TICKS = 1000
 """l of paper 4.2.2: HAS and DSS observe the swarm this long before the attacker may move."""
-START_TIMEOUT_S = 60.0
+START_TIMEOUT_S = 180.0
 
 
 def model_of(planner: str) -> str:

@@ -175,6 +175,7 @@ class PlannerNode(Node):
         self.check_undeclared_overrides()  # a mistyped name fails before the kernels compile
         numba.set_num_threads(p["threads"])
         self.decider = Decider(p)
+        self.decider.warm_up()  # before subscribing: the world's tick 0 waits for this node's subscription
         for name in LIVE:
             self.allow_live_change(name, partial(self.decider.tune, name))
         self.kind = p["planner"]
@@ -204,7 +205,6 @@ class PlannerNode(Node):
         self.cycle = RollingStats(300)
         self.first_decision: float | None = None  # monotonic times of the first and the latest decision
         self.last_decision = 0.0
-        self.decider.warm_up()
         self.create_timer(0.001, self.decide)
         self.create_timer(1.0, self.publish_diagnostics)
 

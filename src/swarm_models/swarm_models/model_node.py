@@ -118,14 +118,13 @@ class ModelNode(Node):
                 infer_waypoints=p["waypoints"] == "inferred",
             )
             self.out = self.create_publisher(SwarmEstimate, "/swarm_model/estimate", QOS_RELIABLE_LATEST)
+            self.dss.learner.warm_up()  # before subscribing: the world's tick 0 waits for this node's subscription
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
         self.create_subscription(WorldState, "/swarm/state", self.on_state, STATE_QUEUE, sent_at=True)
         self.latest: Any = None
         self.episode = Episode()
         self.cycle = RollingStats(300)
         self.cycles = 0
-        if self.kind != "has":
-            self.dss.learner.warm_up()
         self.create_timer(0.002, self.run_cycle)
         self.create_timer(1.0, self.publish_diagnostics)
 

@@ -83,7 +83,13 @@ PARAMETERS = (
         ParameterDescriptor("tick 0 waits until /swarm/state has this many subscribers", from_value=0),
     ),
     ParameterSpec(
-        "start_timeout_s", 60.0, ParameterDescriptor("give up waiting for subscribers after this", from_value=0.0)
+        "start_timeout_s",
+        180.0,
+        ParameterDescriptor(
+            "give up waiting for subscribers after this (a fresh install's nodes first compile their kernels, "
+            "about 50 s on 2 cores)",
+            from_value=0.0,
+        ),
     ),
     ParameterSpec(
         "linger_s", 1.0, ParameterDescriptor("keep the final status latched this long before exiting", from_value=0.0)
