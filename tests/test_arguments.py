@@ -116,3 +116,18 @@ def test_bad_parameter_values_name_the_value_and_the_accepted_range(spec, value,
     with pytest.raises(UsageError) as info:
         coerce(spec, value, "sim")
     assert message in str(info.value)
+
+
+def test_a_mistyped_parameter_is_refused_when_the_node_declares_its_set(domain_id):
+    from swarm_msgs_py.runtime import Context, Node
+    from swarm_msgs_py.runtime.discovery import DiscoveryConfig
+
+    specs = [ParameterSpec("rollouts", 300, ParameterDescriptor("rollouts")), ParameterSpec("mode", "paper")]
+    ctx = Context(args=["--ros-args", "-p", "rolouts:=50"], discovery=DiscoveryConfig(domain_id, "LOCALHOST", ()))
+    try:
+        node = Node("planner", context=ctx)
+        with pytest.raises(UsageError, match=r"unknown parameter 'rolouts' \(from command line\).*mode, rollouts"):
+            node.declare_parameters(specs)
+        assert node.parameter_specs().keys() == {"use_sim_time", "rollouts", "mode"}
+    finally:
+        ctx.shutdown()

@@ -172,7 +172,6 @@ class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner")
         p = self.declare_parameters(PARAMETERS)
-        self.check_undeclared_overrides()  # a mistyped name fails before the kernels compile
         numba.set_num_threads(p["threads"])
         self.decider = Decider(p)
         self.decider.warm_up()  # before subscribing: the world's tick 0 waits for this node's subscription

@@ -94,7 +94,6 @@ class ModelNode(Node):
     def __init__(self) -> None:
         super().__init__("swarm_model")
         p = self.declare_parameters(PARAMETERS)
-        self.check_undeclared_overrides()  # a mistyped name fails before the kernels compile
         numba.set_num_threads(p["threads"])
         self.kind = p["model"]
         if self.kind == "has":

@@ -109,7 +109,6 @@ class Simulator(Node):
     def __init__(self) -> None:
         super().__init__("simulator")
         p = self.declare_parameters(PARAMETERS)
-        self.check_undeclared_overrides()  # a mistyped name fails before the kernels compile
         try:
             scenario = load_scenario(p["scenario"])
         except ScenarioError as exc:

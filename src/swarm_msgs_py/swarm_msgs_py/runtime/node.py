@@ -371,7 +371,12 @@ class Node:
         return self._parameters[name]
 
     def declare_parameters(self, specs: Iterable[ParameterSpec]) -> dict[str, Any]:
-        return {s.name: self.declare_parameter(s.name, s.default, s.descriptor, s.kind) for s in specs}
+        """Declare the node's whole parameter set and return the values by name; then refuse an override
+        of a name the node does not declare (:meth:`check_undeclared_overrides`), so that a mistyped name
+        fails here, before the node compiles its kernels or subscribes to anything."""
+        values = {s.name: self.declare_parameter(s.name, s.default, s.descriptor, s.kind) for s in specs}
+        self.check_undeclared_overrides()
+        return values
 
     def get_parameter(self, name: str) -> Any:
         if name not in self._parameters:
