@@ -7,7 +7,9 @@ same run. One core.
 Then the sequence search (``search:=cem``) beside the paper's cycle, as the planner node runs it: a whole
 cycle (the forecast, the hazard, the anytime cross-entropy search within ``--budget-ms``, the interaction-aware
 re-scoring for DSS), cycles 1 tick apart with the attacker at the swarm's edge; median, p95 and worst cycle,
-and the candidates weighed per cycle. The goal is one tick (16.7 ms), so that the attacker replans every tick.
+and the candidates weighed per cycle. HAS plans with the planner's default member forecast (the patrol's
+flow over ``reflex_ticks``), HAS cv with ``reflex_forecast:=constant_velocity``. The goal is one tick
+(16.7 ms), so that the attacker replans every tick.
 
     python benchmarks/bench_plan_cycle.py [--repeats 10] [--budget-ms 12]
 """
@@ -23,6 +25,7 @@ from timing import median_ms
 from attacker_planner.kinematics import sample_actions
 from attacker_planner.montecarlo import MonteCarloPlanner, score
 from attacker_planner.patrol_flow import PatrolFlow
+from attacker_planner.planner_node import PARAMETERS
 from attacker_planner.sequence import SequencePlanner
 from attacker_planner.sequence_models import ConstantVelocity, DSSSequence, HASSequence
 from attacker_planner.swarm_forecast import SwarmForecast
@@ -33,6 +36,7 @@ from swarm_sim.reference import tick_reference
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, step
 
+REFLEX_TICKS = next(spec.default for spec in PARAMETERS if spec.name == "reflex_ticks")
 ATTACKER = np.array([700.0, 520.0])
 VELOCITY = np.array([-1.0, 0.0])
 
@@ -88,7 +92,7 @@ def numpy_dss(rng, world, scenario, target):
 def observed(scenario, n: int):
     """The world after 1200 ticks with ``n`` defenders, the HAS model and a patrol flow fed with it."""
     world = reset(scenario, n, np.random.default_rng(n), 0.0)
-    model, flow = EllipseForecaster(), PatrolFlow()
+    model, flow = EllipseForecaster(), PatrolFlow(ticks=REFLEX_TICKS)
     for _ in range(1200):
         world = step(world, np.zeros(2), scenario, 10**9)
         model.observe(world.defender_pos, world.tick)
@@ -140,13 +144,13 @@ def measure_sequence(scenario, n: int, budget_ms: float, cycles: int = 60) -> di
     edge = centre + [np.ptp(world.defender_pos[:, 0]) / 2 + 40.0, 0.0]  # just outside the swarm, facing it
     source, forecast = model.forecast_tick_, model.predict()
     out = {}
-    for name in ("HAS", "HAS flow", "DSS"):
+    for name in ("HAS", "HAS cv", "DSS"):
         planner = SequencePlanner(np.random.default_rng(0), budget_s=budget_ms / 1e3)
         if name == "DSS":
             sequence = DSSSequence(planner)
-        else:  # HAS flow: reflex_forecast:=patrol_flow, its fits (a share each tick) inside the cycles
-            members = flow if name == "HAS flow" else ConstantVelocity()
-            sequence = HASSequence(planner, chi2_scale(0.999955), members=members)
+        else:  # HAS: the patrol flow, its fits (a share each tick) inside the cycles; HAS cv: constant velocity
+            members = ConstantVelocity() if name == "HAS cv" else flow
+            sequence = HASSequence(planner, chi2_scale(0.999955), REFLEX_TICKS, members)
         times, candidates = [], []
         for k in range(cycles):
             tick = world.tick + k

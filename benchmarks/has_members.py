@@ -14,7 +14,7 @@ the median over ``--seeds`` per scenario and swarm size.
 
     python benchmarks/has_members.py [--variants "constant velocity" "patrol flow" "exact members"]
         [--scenarios medium hard] [--random 0] [--defenders 240] [--seeds 0 1 2 3 4] [--time-limit-s 300]
-        [--has-budget-ms 100] [--reflex-ticks 60] [--jobs 2] [--json FILE]
+        [--has-budget-ms 100] [--reflex-ticks 20] [--jobs 2] [--json FILE]
     python benchmarks/has_members.py --accuracy [--scenarios ...] [--random N] [--defenders 60 120 240]
 """
 
@@ -31,6 +31,7 @@ import numpy as np
 from scipy.stats import fisher_exact
 
 from attacker_planner.patrol_flow import PatrolFlow
+from attacker_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
 from attacker_planner.sequence_models import ConstantVelocity
 from swarm_infiltration.member_error import member_errors
 from swarm_infiltration.offline import OfflineEpisode
@@ -135,7 +136,10 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--time-limit-s", type=float, default=300.0)
     parser.add_argument("--has-budget-ms", type=float, default=100.0, help="HAS's update budget (100)")
-    parser.add_argument("--reflex-ticks", type=int, default=60, help="ticks of the members forecast (60)")
+    reflex = next(spec.default for spec in PLANNER_PARAMETERS if spec.name == "reflex_ticks")
+    parser.add_argument(
+        "--reflex-ticks", type=int, default=reflex, help=f"ticks of the members forecast (the planner's {reflex})"
+    )
     parser.add_argument("--jobs", type=int, default=2, help="episodes at once (each uses one core)")
     parser.add_argument("--json", type=Path, help="also write every row to this file")
     parser.add_argument("--accuracy", action="store_true", help="member forecast errors instead of episodes")

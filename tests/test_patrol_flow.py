@@ -1,5 +1,6 @@
 """HAS's learned member forecast (attacker_planner.patrol_flow): where the swarm's members went before from the
-same place and velocity, against constant velocity, on swarms unlike the built-ins as well."""
+same place and velocity in the same phase of the patrol, and over the first ticks their own acceleration,
+against constant velocity, on swarms unlike the built-ins as well."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 
 from attacker_planner.decision import Decider
-from attacker_planner.patrol_flow import PatrolFlow
+from attacker_planner.patrol_flow import PatrolFlow, accelerate
 from attacker_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
 from attacker_planner.sequence_models import ConstantVelocity
 from swarm_infiltration.member_error import member_errors
@@ -27,11 +28,51 @@ def test_the_patrol_flow_places_the_members_better_than_constant_velocity(scenar
     forecasts = {"flow": lambda: PatrolFlow(seed=1), "constant velocity": ConstantVelocity}
     errors = member_errors(scenario, 120, 1, forecasts)
     flow, still = errors["flow"], errors["constant velocity"]
-    assert flow[10] < still[10]
+    assert flow[10] < 0.7 * still[10], errors
     assert flow[30] < 0.7 * still[30] and flow[60] < 0.5 * still[60], errors
 
 
-def test_before_its_first_fit_the_patrol_flow_is_constant_velocity():
+def turning(tick: int, n: int = 20, radius: float = 80.0, rate: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+    """Members on a circle turning at ``rate`` rad per tick (velocity per half-step, as the world's)."""
+    angle = rate * tick + np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    pos = 450.0 + radius * np.column_stack([np.cos(angle), np.sin(angle)])
+    vel = 0.5 * radius * rate * np.column_stack([-np.sin(angle), np.cos(angle)])
+    return pos, vel
+
+
+def test_over_the_first_ticks_the_members_own_acceleration_turns_them():
+    flow = PatrolFlow(memory_ticks=1000)
+    for tick in range(40):  # no fit yet: the members' own motion only
+        flow.observe(tick, *turning(tick))
+    now = state(39, *turning(39))
+    truth = np.array([turning(39 + k)[0] for k in range(1, 11)])
+    own, still = flow(now, 10), ConstantVelocity()(now, 10)
+    assert not flow.fitted
+    error = np.linalg.norm(own - truth, axis=2).max(axis=1)
+    assert error[-1] < 0.7 * np.linalg.norm(still - truth, axis=2).max(axis=1)[-1], error
+
+
+def test_the_acceleration_is_not_measured_across_a_gap_or_another_swarm():
+    flow = PatrolFlow(gap_ticks=3)
+    flow.observe(0, *turning(0))
+    flow.observe(10, *turning(10))  # 10 ticks later: too old to measure an acceleration over
+    now = state(10, *turning(10))
+    np.testing.assert_array_equal(flow(now, 20), ConstantVelocity()(now, 20))
+    flow.observe(11, *turning(11, n=12))  # another swarm size
+    now = state(11, *turning(11, n=12))
+    np.testing.assert_array_equal(flow(now, 20), ConstantVelocity()(now, 20))
+
+
+def test_accelerate_without_acceleration_is_constant_velocity_and_with_it_bends():
+    pos, vel = np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]])
+    np.testing.assert_array_equal(
+        accelerate(pos, vel, np.zeros((1, 2)), 30, 10.0), ConstantVelocity()(state(0, pos, vel), 30)
+    )
+    bent = accelerate(pos, vel, np.array([[0.0, 0.1]]), 30, 10.0)
+    assert np.all(np.diff(bent[:, 0, 1]) > 0) and bent[-1, 0, 1] < 2.0 * 0.1 * 10.0 * 30  # decays: below no decay
+
+
+def test_before_its_first_fit_the_patrol_flow_of_uniform_motion_is_constant_velocity():
     rng = np.random.default_rng(0)
     flow, pos, vel = PatrolFlow(), rng.uniform(0, 900, (20, 2)), rng.normal(0, 1, (20, 2))
     for tick in range(61):  # the first window of 60 ticks is not whole yet
@@ -82,7 +123,7 @@ def test_a_swarm_too_large_to_keep_a_window_of_stays_at_constant_velocity():
 def test_the_planner_parameter_reflex_forecast_picks_the_member_forecast():
     p = {spec.name: spec.default for spec in PLANNER_PARAMETERS}
     p.update(planner="has", search="cem")
-    assert isinstance(Decider(p).sequence.members, ConstantVelocity)
-    p["reflex_forecast"] = "patrol_flow"
     members = Decider(p).sequence.members
-    assert isinstance(members, PatrolFlow) and members.ticks == p["reflex_ticks"]
+    assert isinstance(members, PatrolFlow) and members.ticks == p["reflex_ticks"] == 20
+    p["reflex_forecast"] = "constant_velocity"
+    assert isinstance(Decider(p).sequence.members, ConstantVelocity)

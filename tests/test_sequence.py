@@ -216,7 +216,7 @@ def test_has_plans_steer_around_the_members_forecast_they_are_given():
     for name, given in (("constant velocity", None), ("given", members)):
         planner = SequencePlanner(np.random.default_rng(0), max_rounds=8, budget_s=1.0)
         kwargs = {} if given is None else {"members": given}  # the default: constant velocity
-        plan = HASSequence(planner, c_prime=20.0, **kwargs).plan(world, 900, ellipses, 120, None)
+        plan = HASSequence(planner, c_prime=20.0, reflex_ticks=60, **kwargs).plan(world, 900, ellipses, 120, None)
         assert plan.ticks_to_target is not None
         paths[name] = plan.path[:60]
     assert calls == [60]

@@ -113,19 +113,20 @@ PARAMETERS = (
     ),
     ParameterSpec(
         "reflex_ticks",
-        60,
+        20,
         ParameterDescriptor(
-            "cem, HAS: ticks over which the plan's hazard hands over from the observed defenders, extrapolated, "
-            "to the ellipse",
+            "cem, HAS: ticks over which the plan's hazard hands over from the observed defenders, forecast by "
+            "reflex_forecast, to the ellipse",
             from_value=1,
         ),
     ),
     ParameterSpec(
         "reflex_forecast",
-        "constant_velocity",
+        "patrol_flow",
         ParameterDescriptor(
-            "cem, HAS: the observed defenders' forecast over reflex_ticks: constant_velocity or patrol_flow (where "
-            "the swarm's members went before from the same place and velocity, learned in the run)",
+            "cem, HAS: the observed defenders' forecast over reflex_ticks: patrol_flow (where the swarm's members "
+            "went before from the same place, velocity and phase of the patrol, learned in the run, and their "
+            "own acceleration over the first ticks) or constant_velocity",
             choices=("constant_velocity", "patrol_flow"),
         ),
     ),

@@ -12,7 +12,8 @@ from them (:mod:`attacker_planner.plan_cost`). Pure: the node passes states, mod
   defenders count it as a flock-mate, as the real ones do).
 - :class:`HASSequence`: the newest ellipse forecast, shifted to the current tick however old it is (a late
   forecast is counted, never replaced by naive), widened by its measured error, and for the first
-  ``reflex_ticks`` the observed defenders moved on at constant velocity, widened by that extrapolation's
+  ``reflex_ticks`` the observed defenders' own forecast (the patrol's flow,
+  :class:`~attacker_planner.patrol_flow.PatrolFlow`, or constant velocity), widened by that forecast's
   measured error.
 """
 
@@ -151,15 +152,15 @@ class DSSSequence:
 @dataclass
 class HASSequence:
     """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1), with the
-    observed defenders extrapolated for ``reflex_ticks`` where a few ticks decide; both widened by their own
-    error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the extrapolation's). ``members``
+    observed defenders forecast for ``reflex_ticks`` where a few ticks decide; both widened by their own
+    error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the members forecast's). ``members``
     is that forecast of the seen defenders: learned from the patrol's flow
     (:class:`~attacker_planner.patrol_flow.PatrolFlow`), constant velocity, or another (the offline loop's
     exact one, :class:`swarm_infiltration.offline.OfflineEpisode`)."""
 
     planner: SequencePlanner
     c_prime: float
-    reflex_ticks: int = 60
+    reflex_ticks: int = 20
     members: MemberForecast = field(default_factory=ConstantVelocity)
     audit: ForecastAudit = field(init=False)
     reflex_audit: ForecastAudit = field(init=False)
