@@ -25,7 +25,7 @@ from timing import median_ms
 from attacker_planner.kinematics import sample_actions
 from attacker_planner.montecarlo import MonteCarloPlanner, score
 from attacker_planner.patrol_flow import PatrolFlow
-from attacker_planner.planner_node import PARAMETERS
+from attacker_planner.planner_node import DEFAULTS
 from attacker_planner.sequence import SequencePlanner
 from attacker_planner.sequence_models import ConstantVelocity, DSSSequence, HASSequence
 from attacker_planner.swarm_forecast import SwarmForecast
@@ -36,7 +36,7 @@ from swarm_sim.reference import tick_reference
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, step
 
-REFLEX_TICKS = next(spec.default for spec in PARAMETERS if spec.name == "reflex_ticks")
+REFLEX_TICKS = DEFAULTS["reflex_ticks"]
 ATTACKER = np.array([700.0, 520.0])
 VELOCITY = np.array([-1.0, 0.0])
 

@@ -31,7 +31,7 @@ import numpy as np
 from scipy.stats import fisher_exact
 
 from attacker_planner.patrol_flow import PatrolFlow
-from attacker_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
+from attacker_planner.planner_node import DEFAULTS as PLANNER_DEFAULTS
 from attacker_planner.sequence_models import ConstantVelocity
 from swarm_infiltration.member_error import member_errors
 from swarm_infiltration.offline import OfflineEpisode
@@ -136,7 +136,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--time-limit-s", type=float, default=300.0)
     parser.add_argument("--has-budget-ms", type=float, default=100.0, help="HAS's update budget (100)")
-    reflex = next(spec.default for spec in PLANNER_PARAMETERS if spec.name == "reflex_ticks")
+    reflex = PLANNER_DEFAULTS["reflex_ticks"]
     parser.add_argument(
         "--reflex-ticks", type=int, default=reflex, help=f"ticks of the members forecast (the planner's {reflex})"
     )

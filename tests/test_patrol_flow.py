@@ -9,7 +9,7 @@ import pytest
 
 from attacker_planner.decision import Decider
 from attacker_planner.patrol_flow import PatrolFlow, accelerate
-from attacker_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
+from attacker_planner.planner_node import DEFAULTS as PLANNER_DEFAULTS
 from attacker_planner.sequence_models import ConstantVelocity
 from swarm_infiltration.member_error import member_errors
 from swarm_msgs_py.convert import WorldArrays
@@ -121,7 +121,7 @@ def test_a_swarm_too_large_to_keep_a_window_of_stays_at_constant_velocity():
 
 
 def test_the_planner_parameter_reflex_forecast_picks_the_member_forecast():
-    p = {spec.name: spec.default for spec in PLANNER_PARAMETERS}
+    p = dict(PLANNER_DEFAULTS)
     p.update(planner="has", search="cem")
     members = Decider(p).sequence.members
     assert isinstance(members, PatrolFlow) and members.ticks == p["reflex_ticks"] == 20

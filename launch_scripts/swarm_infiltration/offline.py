@@ -30,7 +30,7 @@ from threadpoolctl import threadpool_limits
 from attacker_planner.decision import Decider
 from attacker_planner.episode_graph import MONTE_CARLO, OBSERVE_TICKS, SEQUENCE, model_of
 from attacker_planner.model_outputs import estimate_of, forecast_of
-from attacker_planner.planner_node import PARAMETERS as PLANNER_PARAMETERS
+from attacker_planner.planner_node import DEFAULTS as PLANNER_DEFAULTS
 from swarm_infiltration.recording import LEAD_TICKS, dss_errors, has_coverage
 from swarm_models.dss import DSSModel
 from swarm_models.has.forecast import EllipseForecaster
@@ -99,7 +99,7 @@ class OfflineEpisode:
         learns = self.planner in MONTE_CARLO
         self.scenario = replace(self.scenario, max_accel=0.1 if learns else 0.5)
         self.observe_ticks = OBSERVE_TICKS if learns else 0
-        p = {spec.name: spec.default for spec in PLANNER_PARAMETERS}
+        p = dict(PLANNER_DEFAULTS)
         p.update(planner="dss" if self.planner.startswith("dss") else model_of(self.planner), seed=self.seed)
         if learns:
             p["search"] = "cem" if self.planner in SEQUENCE else "paper"

@@ -152,6 +152,8 @@ PARAMETERS = (
         ),
     ),
 )
+DEFAULTS = {spec.name: spec.default for spec in PARAMETERS}
+"""Every planner parameter's default, by name."""
 
 
 PLAN_POSES = 100
