@@ -10,12 +10,15 @@ is the same. Per episode the outcome and time to target; per cell and variant th
 timeouts and median time, with Fisher's exact test of each variant against the first (docs/results).
 ``--accuracy`` instead measures how well the two learnable forecasts place each defender on an undisturbed
 swarm (:func:`swarm_infiltration.member_error.member_errors`): median px error after 10, 30 and 60 ticks,
-the median over ``--seeds`` per scenario and swarm size.
+the median over ``--seeds`` per scenario and swarm size. ``--pull`` measures what all of them leave out, the
+defenders' reaction to the attacker (:func:`swarm_infiltration.member_error.attacker_pull`): straight runs at
+the target from 60-200 px, the swarm with and without the attacker among its flock-mates.
 
     python benchmarks/has_members.py [--variants "constant velocity" "patrol flow" "exact members"]
         [--scenarios medium hard] [--random 0] [--defenders 240] [--seeds 0 1 2 3 4] [--time-limit-s 300]
         [--has-budget-ms 100] [--reflex-ticks 20] [--jobs 2] [--json FILE]
     python benchmarks/has_members.py --accuracy [--scenarios ...] [--random N] [--defenders 60 120 240]
+    python benchmarks/has_members.py --pull [--scenarios ...] [--random N] [--defenders 240] [--seeds 0]
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from scipy.stats import fisher_exact
 from attacker_planner.patrol_flow import PatrolFlow
 from attacker_planner.planner_node import DEFAULTS as PLANNER_DEFAULTS
 from attacker_planner.sequence_models import ConstantVelocity
-from swarm_infiltration.member_error import member_errors
+from swarm_infiltration.member_error import attacker_pull, member_errors
 from swarm_infiltration.offline import OfflineEpisode
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario
@@ -92,6 +95,30 @@ def accuracy_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def pull(job: tuple[str, int, int]) -> dict[str, Any]:
+    """The defenders' reaction to the attacker: (scenario name or ``random-S``, defenders, seed)."""
+    name, defenders, seed = job
+    return {"scenario": name, "defenders": defenders, "seed": seed, **attacker_pull(_scenario(name), defenders, seed)}
+
+
+def pull_table(rows: list[dict[str, Any]]) -> str:
+    lines = [
+        "| scenario | defenders | seed | runs | largest member shift px after 10 / 20 / 30 ticks "
+        "| closest approach change px, median (p10) | caught only with the reaction | caught only without |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        shift = " / ".join(f"{v:.1f}" for v in r["largest_shift_px"].values())
+        change = f"{r['closest_approach_change_px']:+.2f} ({r['closest_approach_change_p10_px']:+.2f})"
+        shares = (f"{100 * r[k]:.1f} %" for k in ("caught_only_with_reaction", "caught_only_without"))
+        lines.append(
+            "| "
+            + " | ".join((r["scenario"], str(r["defenders"]), str(r["seed"]), str(r["runs"]), shift, change, *shares))
+            + " |"
+        )
+    return "\n".join(lines)
+
+
 def _time(value: float | None) -> str:
     return "–" if value is None else f"{value:.1f}"
 
@@ -143,12 +170,24 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2, help="episodes at once (each uses one core)")
     parser.add_argument("--json", type=Path, help="also write every row to this file")
     parser.add_argument("--accuracy", action="store_true", help="member forecast errors instead of episodes")
+    parser.add_argument("--pull", action="store_true", help="the defenders' reaction to the attacker instead")
     args = parser.parse_args()
     if args.jobs < 1:
         parser.error(f"--jobs must be at least 1, got {args.jobs}")
     if not 1 <= args.reflex_ticks <= 240:
         parser.error(f"--reflex-ticks must be 1 .. 240 (the plan's horizon), got {args.reflex_ticks}")
     names = [*args.scenarios, *(f"random-{i}" for i in range(args.random))]
+    if args.pull:
+        with ProcessPoolExecutor(args.jobs) as pool:
+            rows = list(
+                pool.map(pull, [(name, n, seed) for n in args.defenders for name in names for seed in args.seeds])
+            )
+        if args.json:
+            args.json.write_text(json.dumps(rows, indent=1))
+        print("the defenders' reaction to an attacker running at the target, with against without it")
+        print()
+        print(pull_table(rows))
+        return
     if args.accuracy:
         with ProcessPoolExecutor(args.jobs) as pool:
             rows = list(

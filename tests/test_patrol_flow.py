@@ -1,6 +1,7 @@
 """HAS's learned member forecast (attacker_planner.patrol_flow): where the swarm's members went before from the
 same place and velocity in the same phase of the patrol, and over the first ticks their own acceleration,
-against constant velocity, on swarms unlike the built-ins as well."""
+against constant velocity, on swarms unlike the built-ins as well; and what it leaves out, the defenders'
+reaction to the attacker."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from attacker_planner.decision import Decider
 from attacker_planner.patrol_flow import PatrolFlow, accelerate
 from attacker_planner.planner_node import DEFAULTS as PLANNER_DEFAULTS
 from attacker_planner.sequence_models import ConstantVelocity
-from swarm_infiltration.member_error import member_errors
+from swarm_infiltration.member_error import attacker_pull, member_errors
 from swarm_msgs_py.convert import WorldArrays
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario
@@ -127,3 +128,16 @@ def test_the_planner_parameter_reflex_forecast_picks_the_member_forecast():
     assert isinstance(members, PatrolFlow) and members.ticks == p["reflex_ticks"] == 20
     p["reflex_forecast"] = "constant_velocity"
     assert isinstance(Decider(p).sequence.members, ConstantVelocity)
+
+
+def test_the_attacker_pull_is_what_the_members_forecast_leaves_out():
+    """The defenders' reaction to an attacker running at the target: none while it is far from every
+    defender; from 60-200 px, members move off the forecast without it, more the longer it runs."""
+    scenario = load_scenario("hard")
+    kwargs = {"observe_ticks": 600, "states": 4, "runs": 3}
+    far = attacker_pull(scenario, 120, 2, distance=(2000.0, 2100.0), **kwargs)
+    assert far["runs"] == 12 and max(far["largest_shift_px"].values()) == 0.0
+    assert far["closest_approach_change_px"] == 0.0 and far["caught_only_with_reaction"] == 0.0
+    seeing = attacker_pull(scenario, 120, 2, **kwargs)
+    shift = seeing["largest_shift_px"]
+    assert 0.0 < shift[10] < shift[20] < shift[30], seeing
