@@ -177,27 +177,20 @@ def main() -> None:
     if not 1 <= args.reflex_ticks <= 240:
         parser.error(f"--reflex-ticks must be 1 .. 240 (the plan's horizon), got {args.reflex_ticks}")
     names = [*args.scenarios, *(f"random-{i}" for i in range(args.random))]
-    if args.pull:
+    if args.pull or args.accuracy:
+        measure, table = (pull, pull_table) if args.pull else (accuracy, accuracy_table)
         with ProcessPoolExecutor(args.jobs) as pool:
             rows = list(
-                pool.map(pull, [(name, n, seed) for n in args.defenders for name in names for seed in args.seeds])
+                pool.map(measure, [(name, n, seed) for n in args.defenders for name in names for seed in args.seeds])
             )
         if args.json:
             args.json.write_text(json.dumps(rows, indent=1))
-        print("the defenders' reaction to an attacker running at the target, with against without it")
+        if args.pull:
+            print("the defenders' reaction to an attacker running at the target, with against without it")
+        else:
+            print(f"member forecast error on undisturbed swarms, median over seeds {args.seeds}")
         print()
-        print(pull_table(rows))
-        return
-    if args.accuracy:
-        with ProcessPoolExecutor(args.jobs) as pool:
-            rows = list(
-                pool.map(accuracy, [(name, n, seed) for n in args.defenders for name in names for seed in args.seeds])
-            )
-        if args.json:
-            args.json.write_text(json.dumps(rows, indent=1))
-        print(f"member forecast error on undisturbed swarms, median over seeds {args.seeds}")
-        print()
-        print(accuracy_table(rows))
+        print(table(rows))
         return
     jobs = [
         (name, n, seed, variant, args.time_limit_s, args.has_budget_ms, args.reflex_ticks)
