@@ -160,7 +160,7 @@ class HASSequence:
 
     planner: SequencePlanner
     c_prime: float
-    reflex_ticks: int = 40
+    reflex_ticks: int = 20
     members: MemberForecast = field(default_factory=ConstantVelocity)
     audit: ForecastAudit = field(init=False)
     reflex_audit: ForecastAudit = field(init=False)
