@@ -178,17 +178,22 @@ def main() -> None:
         parser.error(f"--reflex-ticks must be 1 .. 240 (the plan's horizon), got {args.reflex_ticks}")
     names = [*args.scenarios, *(f"random-{i}" for i in range(args.random))]
     if args.pull or args.accuracy:
-        measure, table = (pull, pull_table) if args.pull else (accuracy, accuracy_table)
+        measure, table, title = (
+            (pull, pull_table, "the defenders' reaction to an attacker running at the target, with against without it")
+            if args.pull
+            else (
+                accuracy,
+                accuracy_table,
+                f"member forecast error on undisturbed swarms, median over seeds {args.seeds}",
+            )
+        )
         with ProcessPoolExecutor(args.jobs) as pool:
             rows = list(
                 pool.map(measure, [(name, n, seed) for n in args.defenders for name in names for seed in args.seeds])
             )
         if args.json:
             args.json.write_text(json.dumps(rows, indent=1))
-        if args.pull:
-            print("the defenders' reaction to an attacker running at the target, with against without it")
-        else:
-            print(f"member forecast error on undisturbed swarms, median over seeds {args.seeds}")
+        print(title)
         print()
         print(table(rows))
         return

@@ -91,18 +91,18 @@ def attacker_pull(
     rng = np.random.default_rng(seed)
     world = reset(scenario, defenders, rng)
     params, target = scenario.boids.as_array(), np.asarray(scenario.target, dtype=np.float64)
+    speed = max_accel + 1.0  # |v| of an attacker at full speed (two half-steps a tick)
     shift, closer, caught = [], [], []
     while len(shift) < states * runs:
         world = step(world, np.zeros(2), scenario, 10**9)
         if world.tick < observe_ticks or (world.tick - observe_ticks) % every:
             continue
+        state = (world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, params)
         for _ in range(runs):
             bearing = rng.uniform(-0.5 * np.pi, 0.5 * np.pi)
             heading = -np.array([np.cos(bearing), np.sin(bearing)])
             start = target - rng.uniform(*distance) * heading
-            speed = max_accel + 1.0  # |v| of an attacker at full speed (two half-steps a tick)
             accels = np.tile(max_accel * heading, (ticks, 1, 1))
-            state = (world.defender_pos, world.defender_vel, world.waypoint_index, scenario.waypoint_array, params)
             seen = interaction_forecast(*state, start, speed * heading, accels, scenario.waypoint_radius)[:, 0]
             unseen = simulate_swarm(*state, ticks, scenario.waypoint_radius)[:, 0]
             path = start + 2.0 * speed * np.arange(1, ticks + 1)[:, None] * heading
