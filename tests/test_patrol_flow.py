@@ -125,7 +125,7 @@ def test_the_planner_parameter_reflex_forecast_picks_the_member_forecast():
     p = dict(PLANNER_DEFAULTS)
     p.update(planner="has", search="cem")
     members = Decider(p).sequence.members
-    assert isinstance(members, PatrolFlow) and members.ticks == p["reflex_ticks"] == 20
+    assert isinstance(members, PatrolFlow) and members.ticks == p["reflex_ticks"] == 40
     p["reflex_forecast"] = "constant_velocity"
     assert isinstance(Decider(p).sequence.members, ConstantVelocity)
 

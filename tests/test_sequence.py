@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error
+from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma
 from attacker_planner.clearance import clearance, swarm_grids
 from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.plan_cost import time_to_go
@@ -87,6 +87,17 @@ def test_audit_measures_the_error_by_lag_and_interpolates_a_growing_margin():
     assert ellipse_error(
         np.array([0.0, 0.0, 10.0, 5.0, 0.0]), np.array([[15.0, 0.0], [0.0, 2.0]]), 1.0
     ) == pytest.approx(5.0)
+
+
+def test_the_defender_error_reads_as_the_per_axis_sigma_of_a_gaussian_error():
+    """Defenders off their forecast by an isotropic Gaussian of 3 px per axis, far apart so that each one's
+    nearest forecast is its own: the 90th percentile distance is 2.15 times that, and per_axis_sigma gives
+    back 3 px."""
+    rng = np.random.default_rng(0)
+    forecast = np.stack(np.meshgrid(np.arange(100.0), np.arange(100.0)), axis=-1).reshape(-1, 2) * 100.0
+    error = defender_error(forecast, forecast + rng.normal(0.0, 3.0, forecast.shape))
+    assert error == pytest.approx(2.146 * 3.0, rel=0.03)
+    assert per_axis_sigma(np.array([error]))[0] == pytest.approx(3.0, rel=0.03)
 
 
 def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better():

@@ -15,6 +15,7 @@ Before any measurement, the estimate is ``prior_per_tick`` px per tick of lookah
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,13 +25,23 @@ from scipy.spatial import cKDTree
 
 ErrorFn = Callable[[np.ndarray, np.ndarray], float]
 
+DEFENDER_QUANTILE = 0.9
+"""The quantile of :func:`defender_error`."""
 
-def defender_error(forecast: np.ndarray, observed: np.ndarray, quantile: float = 0.9) -> float:
+
+def defender_error(forecast: np.ndarray, observed: np.ndarray, quantile: float = DEFENDER_QUANTILE) -> float:
     """Quantile of the distance from each observed defender (N, 2) to the nearest forecast one (M, 2)."""
     if len(observed) == 0 or len(forecast) == 0:
         return 0.0
     distances, _ = cKDTree(forecast).query(observed)
     return float(np.quantile(distances, quantile))
+
+
+def per_axis_sigma(radial: np.ndarray, quantile: float = DEFENDER_QUANTILE) -> np.ndarray:
+    """σ per axis of an isotropic 2-D Gaussian position error whose distance has the ``quantile`` ``radial``
+    (:func:`defender_error`'s measure): that distance is Rayleigh, with quantile σ·sqrt(-2 ln(1 - q)),
+    2.15 σ at q = 0.9. A clearance to one defender is off by about one axis of its error."""
+    return radial / math.sqrt(-2.0 * math.log1p(-quantile))
 
 
 def ellipse_error(forecast: np.ndarray, observed: np.ndarray, quantile: float = 0.95) -> float:

@@ -20,10 +20,10 @@ from the model:
   attacker on that rollout's own path).
 - HAS (:class:`EllipseHazard`): the expected defenders met under the forecast ellipse, widened by its measured
   error. Over the first ``reflex_ticks`` ticks it hands over from the clearance hazard against the observed
-  defenders, extrapolated at constant velocity (:func:`extrapolate`), with σ that extrapolation's own measured
-  error, to the ellipse: weight 1 - t/reflex_ticks on the defenders the attacker sees, so that a gap among
-  them counts where a few ticks decide, and the ellipse, which cannot show a gap inside the swarm, counts
-  farther ahead.
+  defenders' forecast (at constant velocity, :func:`extrapolate`, or learned), with σ that forecast's own
+  measured error per axis, to the ellipse: weight 1 - t/reflex_ticks on the defenders the attacker sees, so
+  that a gap among them counts where a few ticks decide, and the ellipse, which cannot show a gap inside the
+  swarm, counts farther ahead.
 """
 
 from __future__ import annotations

@@ -113,7 +113,7 @@ PARAMETERS = (
     ),
     ParameterSpec(
         "reflex_ticks",
-        20,
+        40,
         ParameterDescriptor(
             "cem, HAS: ticks over which the plan's hazard hands over from the observed defenders, forecast by "
             "reflex_forecast, to the ellipse",

@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error
+from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma
 from attacker_planner.plan_cost import DefenderHazard, EllipseHazard, extrapolate
 from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.swarm_forecast import SwarmForecast
@@ -153,14 +153,15 @@ class DSSSequence:
 class HASSequence:
     """Sequence planning on a HAS ellipse forecast (entry i: the ellipse of source tick + i + 1), with the
     observed defenders forecast for ``reflex_ticks`` where a few ticks decide; both widened by their own
-    error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the members forecast's). ``members``
+    error, measured on-line (``audit``: the ellipse's, ``reflex_audit``: the members forecast's, its 90th
+    percentile distance read as a per-axis σ, :func:`~attacker_planner.audit.per_axis_sigma`). ``members``
     is that forecast of the seen defenders: learned from the patrol's flow
     (:class:`~attacker_planner.patrol_flow.PatrolFlow`), constant velocity, or another (the offline loop's
     exact one, :class:`swarm_infiltration.offline.OfflineEpisode`)."""
 
     planner: SequencePlanner
     c_prime: float
-    reflex_ticks: int = 20
+    reflex_ticks: int = 40
     members: MemberForecast = field(default_factory=ConstantVelocity)
     audit: ForecastAudit = field(init=False)
     reflex_audit: ForecastAudit = field(init=False)
@@ -199,6 +200,6 @@ class HASSequence:
             self.c_prime,
             world.capture_radius,
             reflex,
-            BASE_SIGMA + self.reflex_audit.margin(self.reflex_ticks),
+            BASE_SIGMA + per_axis_sigma(self.reflex_audit.margin(self.reflex_ticks)),
         )
         return _plan(self.planner, world, hazard, clock, started)
