@@ -13,7 +13,13 @@ from attacker_planner.clearance import clearance, swarm_grids
 from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.plan_cost import time_to_go
 from attacker_planner.sequence import SequencePlanner
-from attacker_planner.sequence_models import DSSSequence, HASSequence, interaction_forecast
+from attacker_planner.sequence_models import (
+    BASE_SIGMA,
+    ConstantVelocity,
+    DSSSequence,
+    HASSequence,
+    interaction_forecast,
+)
 from attacker_planner.swarm_forecast import SwarmForecast
 from attacker_planner.tracking import segment_ends, track_commands
 from swarm_msgs_py.convert import WorldArrays
@@ -233,6 +239,39 @@ def test_has_plans_steer_around_the_members_forecast_they_are_given():
     assert calls == [60]
     gap = {name: np.linalg.norm(path - wall, axis=1).min() for name, path in paths.items()}
     assert gap["constant velocity"] < 6.0 < gap["given"]
+
+
+def test_has_prices_its_members_forecast_with_the_measured_error_per_axis(monkeypatch):
+    """A members forecast off by 2 px per axis (isotropic Gaussian, drawn afresh for every lag): after the
+    audit has measured it, the clearance hazard's σ at 20 ticks is BASE_SIGMA + 2 px, not the 4.3 px of
+    the 90th percentile distance it measures."""
+    from attacker_planner import sequence_models
+
+    rng = np.random.default_rng(0)
+    truth = np.stack(np.meshgrid(np.arange(20.0), np.arange(20.0)), axis=-1).reshape(-1, 2) * 100.0 + 2000.0
+    hazards = []
+
+    class Recorded(sequence_models.EllipseHazard):
+        def __post_init__(self):
+            hazards.append(self)
+            super().__post_init__()
+
+    class Noisy(ConstantVelocity):
+        def __call__(self, world, ticks):
+            return truth + rng.normal(0.0, 2.0, (ticks, *truth.shape))
+
+    monkeypatch.setattr(sequence_models, "EllipseHazard", Recorded)
+    planner = SequencePlanner(np.random.default_rng(0), max_rounds=1)
+    sequence = HASSequence(planner, c_prime=20.0, reflex_ticks=40, members=Noisy())
+    ellipses = np.tile([2950.0, 2950.0, 1000.0, 1000.0, 0.0], (800, 1))
+    for tick in range(300):
+        world = WorldArrays(
+            tick, 0, truth, np.zeros_like(truth), np.array([650.0, 500.0]), np.zeros(2), TARGET, 10.0, 6.0
+        )
+        sequence.observe(tick, truth, np.zeros_like(truth))
+        sequence.plan(world, tick, ellipses, 120, None)
+    assert sequence.reflex_audit.error_[20] == pytest.approx(2.146 * 2.0, rel=0.1)
+    assert hazards[-1].reflex_sigma[19] == pytest.approx(BASE_SIGMA + 2.0, rel=0.1)
 
 
 def test_a_capture_trace_shows_what_the_forecast_saw():
