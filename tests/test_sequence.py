@@ -95,12 +95,17 @@ def test_audit_measures_the_error_by_lag_and_interpolates_a_growing_margin():
     ) == pytest.approx(5.0)
 
 
+def lattice(side: int) -> np.ndarray:
+    """side² defenders 100 px apart (a grid from the origin), so that each one's nearest forecast is its own."""
+    return np.stack(np.meshgrid(np.arange(side), np.arange(side)), axis=-1).reshape(-1, 2) * 100.0
+
+
 def test_the_defender_error_reads_as_the_per_axis_sigma_of_a_gaussian_error():
     """Defenders off their forecast by an isotropic Gaussian of 3 px per axis, far apart so that each one's
     nearest forecast is its own: the 90th percentile distance is 2.15 times that, and per_axis_sigma gives
     back 3 px."""
     rng = np.random.default_rng(0)
-    forecast = np.stack(np.meshgrid(np.arange(100.0), np.arange(100.0)), axis=-1).reshape(-1, 2) * 100.0
+    forecast = lattice(100)
     error = defender_error(forecast, forecast + rng.normal(0.0, 3.0, forecast.shape))
     assert error == pytest.approx(2.146 * 3.0, rel=0.03)
     assert per_axis_sigma(np.array([error]))[0] == pytest.approx(3.0, rel=0.03)
@@ -248,7 +253,7 @@ def test_has_prices_its_members_forecast_with_the_measured_error_per_axis(monkey
     from attacker_planner import sequence_models
 
     rng = np.random.default_rng(0)
-    truth = np.stack(np.meshgrid(np.arange(20.0), np.arange(20.0)), axis=-1).reshape(-1, 2) * 100.0 + 2000.0
+    truth = lattice(20) + 2000.0
     hazards = []
 
     class Recorded(sequence_models.EllipseHazard):

@@ -13,9 +13,11 @@ defenders, waiting included, so that the ranking no longer meant anything). The 
 from the model:
 
 - DSS (:class:`DefenderHazard`): clearance c_t to the nearest forecast defender; with σ_t the forecast's
-  measured error at that lookahead and the true clearance taken as N(c_t, σ_t²), the chance that it is above
-  the capture radius r is Φ((c_t - r)/σ_t), so λ_t = -log Φ((c_t - r)/σ_t): log 2 on the capture circle,
-  vanishing outside it, growing without bound inside.
+  measured error at that lookahead (its 90th-percentile distance as it is, a wider σ than HAS's per-axis
+  reading of the same measure; DSS's campaign was run with it) and the true clearance taken as
+  N(c_t, σ_t²), the chance that it is above the capture radius r is Φ((c_t - r)/σ_t), so
+  λ_t = -log Φ((c_t - r)/σ_t): log 2 on the capture circle, vanishing outside it, growing without bound
+  inside.
   Rollouts that come near the swarm can be re-scored on an interaction-aware forecast (the defenders see the
   attacker on that rollout's own path).
 - HAS (:class:`EllipseHazard`): the expected defenders met under the forecast ellipse, widened by its measured
