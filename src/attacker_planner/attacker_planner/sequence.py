@@ -12,10 +12,12 @@ loiter point. Each cycle is an anytime cross-entropy search:
    expected captures, one near pass of ``encounter_ticks`` ticks counting as one encounter), refits a
    Gaussian to the best ``elite`` and samples the next round from it;
 3. rounds stop at ``budget_s`` on the injected clock (or ``max_rounds``); the best plan so far is always there;
-   a plan that does not reach the target within the horizon still has to get there later: once the openings
-   of at least ``patience_ticks``/2 have been seen, its expected captures add those of a usual opening (the
-   ``patience_quantile`` of the best reaching plan's expected captures over the last ``patience_ticks``), so
-   the attacker waits for a gap that is better than usual, not for one that never comes;
+   a plan that does not reach the target within the horizon still has to get there later: from the first
+   opening (a plan that reaches the target) on, it also costs what waiting for an opening has cost in this
+   run (:meth:`SequencePlanner.later_cost`, optimal stopping on the openings of the last ``patience_ticks``:
+   the cheapest rule "go at the first opening at most θ" over the thresholds θ, priced as the ticks waited
+   plus the opening's own cost beyond the optimistic time to go), so the attacker waits for a gap that is
+   worth its wait, not for one that never comes;
 4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
    swarm are re-scored on a swarm that sees the attacker on their own path, best first, within the budget;
    near candidates that were not re-scored cannot be chosen while a checked one exists.
@@ -32,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from attacker_planner.plan_cost import expected_captures, time_to_go
+from attacker_planner.plan_cost import TOP_SPEED, expected_captures, time_to_go
 from attacker_planner.tracking import segment_ends, track_commands
 
 Hazard = Callable[[np.ndarray], np.ndarray]
@@ -71,8 +73,8 @@ class SequencePlanner:
     failure_cost: float = 3000.0
     discount: float = 0.995
     reach_margin: float = 2.0
-    patience_quantile: float = 0.25
     patience_ticks: int = 900
+    patience_levels: int = 16
     risk_slope: float = 0.05
     encounter_ticks: float = 10.0
     best_: np.ndarray | None = field(default=None, init=False)
@@ -120,21 +122,36 @@ class SequencePlanner:
         per_tick = np.concatenate([self.best_[shift:], np.repeat(self.best_[-1:], shift, axis=0)])
         return per_tick[self.starts_]
 
-    def later_risk(self, tick: int) -> float:
-        """Expected captures a plan that has not reached the target still faces (module docstring)."""
+    def later_cost(self, tick: int) -> float:
+        """Ticks a plan that has not reached the target still costs beyond its optimistic time to go.
+
+        Optimal stopping on this run's openings: each plan cycle of the last ``patience_ticks`` recorded its
+        cheapest reaching plan's excess e_j (cost minus the optimistic time to go). For a threshold θ (one of
+        ``patience_levels`` quantiles of e) the rule "go at the first opening with e <= θ" costs, from a start
+        s, the ticks to that opening plus its e; the window is read as repeating, so every start has one. The
+        cheapest rule's mean over the starts is the price; 0 before the first opening (none to wait for).
+        """
         while self.openings_ and tick - self.openings_[0][0] > self.patience_ticks:
             self.openings_.popleft()
-        if not self.openings_ or tick - self.openings_[0][0] < self.patience_ticks // 2:
+        if not self.openings_:
             return 0.0
-        return float(np.quantile([e for _, e in self.openings_], self.patience_quantile))
+        ticks, excess = np.array(self.openings_, float).T
+        n, span = len(ticks), ticks[-1] - ticks[0] + 1.0
+        thresholds = np.quantile(excess, np.linspace(0.0, 1.0, self.patience_levels))
+        index = np.arange(2 * n)
+        go = np.tile(excess, 2)[None, :] <= thresholds[:, None]
+        first = np.minimum.accumulate(np.where(go, index, 2 * n)[:, ::-1], axis=1)[:, ::-1][:, :n]
+        when = np.concatenate([ticks, ticks + span])
+        value = when[first] - ticks[None, :] + excess[first % n]
+        return float(value.mean(axis=1).min())
 
     def _score(self, commands, pos, vel, target, reach_radius, hazard: Hazard, later: float):
         paths, accels = track_commands(pos, vel, commands, self.ends_, self.drive_speed, self.max_accel)
         ticks, reach = time_to_go(paths, target, reach_radius)
         h = hazard(paths)
         captures = expected_captures(h, reach, self.discount, self.encounter_ticks)
-        captures = np.where(reach < paths.shape[0], captures, captures + later)  # not there yet: the usual risk
-        return ticks + self.risk_cost(captures), paths, accels, reach, captures
+        later = np.where(reach < paths.shape[0], 0.0, later)  # not there yet: the usual price of waiting
+        return ticks + self.risk_cost(captures) + later, paths, accels, reach, captures
 
     def risk_cost(self, captures: np.ndarray | float) -> np.ndarray | float:
         """Ticks that E expected captures cost: failure_cost·P(caught), plus a small share per capture so
@@ -167,7 +184,7 @@ class SequencePlanner:
         std = np.full_like(mean, self.init_std)
         pool: list[tuple] = []
         rounds = 0
-        later = self.later_risk(tick)
+        later = self.later_cost(tick)
         opening = math.inf
         while True:
             noise = self.rng.standard_normal((self.samples, *mean.shape))
@@ -179,7 +196,7 @@ class SequencePlanner:
             cost, paths, accels, reach, captures = self._score(commands, pos, vel, target, reach_radius, hazard, later)
             reaching = reach < self.horizon
             if reaching.any():
-                opening = min(opening, float(captures[reaching].min()))
+                opening = min(opening, float(cost[reaching].min()) - float(np.linalg.norm(to_target)) / TOP_SPEED)
             near = hazard.interacting() if hasattr(hazard, "interacting") else np.zeros(len(cost), bool)
             for i in np.argsort(cost)[: self.elite]:
                 pool.append((cost[i], commands[i], paths[:, i], accels[:, i], reach[i], captures[i], near[i]))
@@ -193,7 +210,7 @@ class SequencePlanner:
             reserve = self.rescore_s_ if any(item[6] for item in pool) else 0.0
             if rounds >= self.max_rounds or (clock is not None and clock() - started + reserve >= self.budget_s):
                 break
-        chosen, rescored = self._rescore(pool, hazard, later, clock, started)
+        chosen, rescored = self._rescore(pool, hazard, clock, started)
         if math.isfinite(opening):
             self.openings_.append((tick, opening))
         cost_, commands, path, accels, reach, captures, _ = chosen
@@ -213,7 +230,7 @@ class SequencePlanner:
             rescored=rescored,
         )
 
-    def _rescore(self, pool, hazard, later, clock, started):
+    def _rescore(self, pool, hazard, clock, started):
         """Re-score the best near candidates on the interaction-aware forecast, best first, within the budget."""
         if not hasattr(hazard, "rescore") or not any(item[6] for item in pool):
             return pool[0], 0
@@ -229,9 +246,7 @@ class SequencePlanner:
             if clock is not None:
                 self.rescore_s_ += 0.2 * (clock() - t0 - self.rescore_s_)
             captures = expected_captures(h, np.array([item[4]]), self.discount, self.encounter_ticks)[0]
-            if item[4] >= self.horizon:
-                captures += later
-            ticks = item[0] - self.risk_cost(item[5])
+            ticks = item[0] - self.risk_cost(item[5])  # its time to go, with the price of waiting if it waits
             checked.append((ticks + self.risk_cost(captures), *item[1:5], captures, True))
             rescored += 1
         return min(checked, key=lambda item: item[0]), rescored
