@@ -12,12 +12,12 @@ loiter point. Each cycle is an anytime cross-entropy search:
    expected captures, one near pass of ``encounter_ticks`` ticks counting as one encounter), refits a
    Gaussian to the best ``elite`` and samples the next round from it;
 3. rounds stop at ``budget_s`` on the injected clock (or ``max_rounds``); the best plan so far is always there;
-   a plan that does not reach the target within the horizon still has to get there later: from the first
-   opening (a plan that reaches the target) on, it also costs what waiting for an opening has cost in this
-   run (:meth:`SequencePlanner.later_cost`, optimal stopping on the openings of the last ``patience_ticks``:
-   the cheapest rule "go at the first opening at most θ" over the thresholds θ, priced as the ticks waited
-   plus the opening's own cost beyond the optimistic time to go), so the attacker waits for a gap that is
-   worth its wait, not for one that never comes;
+   a plan that does not reach the target within the horizon still has to get there later: once the openings
+   (plans that reach the target) of at least ``patience_ticks``/2 have been seen, it also costs what waiting
+   for an opening has cost in this run (:meth:`SequencePlanner.later_cost`, optimal stopping on the openings
+   of the last ``patience_ticks``: the cheapest rule "go at the first opening at most θ" over the thresholds
+   θ, priced as the ticks waited plus the opening's own cost beyond the optimistic time to go), so the
+   attacker waits for a gap that is worth its wait, not for one that never comes;
 4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
    swarm are re-scored on a swarm that sees the attacker on their own path, best first, within the budget;
    near candidates that were not re-scored cannot be chosen while a checked one exists.
@@ -129,11 +129,11 @@ class SequencePlanner:
         cheapest reaching plan's excess e_j (cost minus the optimistic time to go). For a threshold θ (one of
         ``patience_levels`` quantiles of e) the rule "go at the first opening with e <= θ" costs, from a start
         s, the ticks to that opening plus its e; the window is read as repeating, so every start has one. The
-        cheapest rule's mean over the starts is the price; 0 before the first opening (none to wait for).
+        cheapest rule's mean over the starts is the price; 0 until openings of ``patience_ticks``/2 have been seen.
         """
         while self.openings_ and tick - self.openings_[0][0] > self.patience_ticks:
             self.openings_.popleft()
-        if not self.openings_:
+        if not self.openings_ or tick - self.openings_[0][0] < self.patience_ticks // 2:
             return 0.0
         ticks, excess = np.array(self.openings_, float).T
         n, span = len(ticks), ticks[-1] - ticks[0] + 1.0
