@@ -117,8 +117,17 @@ class DSSSequence:
         """Measure the forecasts made earlier against the swarm observed at ``tick``."""
         self.audit.observe(tick, defender_pos)
 
-    def plan(self, world: Any, params: np.ndarray, waypoints: np.ndarray, current: int, clock: Callable | None):
-        started = clock() if clock is not None else None
+    def plan(
+        self,
+        world: Any,
+        params: np.ndarray,
+        waypoints: np.ndarray,
+        current: int,
+        clock: Callable | None,
+        started: float | None = None,
+    ):
+        """The cycle's plan; its budget counts from ``started`` on ``clock`` (default: now)."""
+        started = clock() if clock is not None and started is None else started
         state = (world.tick, world.defender_pos, world.defender_vel, current, waypoints, params)
         defenders = self.forecast.positions(*state)
         fresh = min(self.fresh_ticks, len(defenders))
@@ -184,9 +193,16 @@ class HASSequence:
         return forecast[index]
 
     def plan(
-        self, world: Any, source_tick: int, forecast: np.ndarray, stale_ticks: int, clock: Callable | None
+        self,
+        world: Any,
+        source_tick: int,
+        forecast: np.ndarray,
+        stale_ticks: int,
+        clock: Callable | None,
+        started: float | None = None,
     ) -> SequencePlan:
-        started = clock() if clock is not None else None
+        """The cycle's plan; its budget counts from ``started`` on ``clock`` (default: now)."""
+        started = clock() if clock is not None and started is None else started
         if world.tick - source_tick > stale_ticks:
             self.stale_ += 1
         ellipses = self.ellipses(world.tick, source_tick, forecast)
