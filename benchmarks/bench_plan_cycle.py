@@ -6,13 +6,12 @@ same run. One core.
 
 Then the sequence search (``search:=cem``) beside the paper's cycle, as the planner node runs it: a whole
 cycle (the forecast, the hazard, the anytime cross-entropy search within ``--budget-ms``, the interaction-aware
-re-scoring for DSS; the state's observing counted in the cycle and its budget, as the planner node counts
-it), cycles 1 tick apart with the attacker at the swarm's edge; median, p95 and worst cycle,
+re-scoring for DSS), cycles 1 tick apart with the attacker at the swarm's edge; median, p95 and worst cycle,
 and the candidates weighed per cycle. HAS plans with the planner's default member forecast (the patrol's
 flow over ``reflex_ticks``), HAS cv with ``reflex_forecast:=constant_velocity``. The goal is one tick
 (16.7 ms), so that the attacker replans every tick.
 
-    python benchmarks/bench_plan_cycle.py [--repeats 10] [--budget-ms 14]
+    python benchmarks/bench_plan_cycle.py [--repeats 10] [--budget-ms 12]
 """
 
 from __future__ import annotations
@@ -161,10 +160,11 @@ def measure_sequence(scenario, n: int, budget_ms: float, cycles: int = 60) -> di
             t0 = time.perf_counter()
             sequence.observe(tick, world.defender_pos, world.defender_vel)
             if name == "DSS":
-                args = (scenario.boids.as_array(), scenario.waypoint_array, world.waypoint_index)
+                plan = sequence.plan(
+                    state, scenario.boids.as_array(), scenario.waypoint_array, world.waypoint_index, time.perf_counter
+                )
             else:
-                args = (source, forecast, 120)
-            plan = sequence.plan(state, *args, time.perf_counter, t0)  # budgeted from before observing
+                plan = sequence.plan(state, source, forecast, 120, time.perf_counter)
             times.append((time.perf_counter() - t0) * 1e3)
             candidates.append(plan.candidates)
         warm = np.array(times[5:])  # the first cycles compile nothing but fill the forecast
@@ -175,7 +175,7 @@ def measure_sequence(scenario, n: int, budget_ms: float, cycles: int = 60) -> di
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=10)
-    parser.add_argument("--budget-ms", type=float, default=DEFAULTS["budget_ms"])
+    parser.add_argument("--budget-ms", type=float, default=12.0)
     args = parser.parse_args()
     scenario = load_scenario("hard")
     target = np.array(scenario.target)

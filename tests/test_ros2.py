@@ -222,7 +222,7 @@ def test_ros2_param_lists_gets_describes_dumps_and_sets_on_every_node(workspace,
         for node, name, shown in [
             ("/simulator", "defenders", "Integer value is: 12"),
             ("/swarm_model", "model", "String value is: has"),
-            ("/planner", "budget_ms", "Double value is: 14.0"),
+            ("/planner", "budget_ms", "Double value is: 12.0"),
         ]:
             assert name in param("list", node).split()
             assert shown in param("get", node, name)

@@ -10,10 +10,8 @@ import pytest
 
 from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma
 from attacker_planner.clearance import clearance, swarm_grids
-from attacker_planner.decision import Decider
 from attacker_planner.montecarlo import MonteCarloPlanner
-from attacker_planner.plan_cost import DefenderHazard, time_to_go
-from attacker_planner.planner_node import DEFAULTS as PLANNER_DEFAULTS
+from attacker_planner.plan_cost import time_to_go
 from attacker_planner.sequence import SequencePlanner
 from attacker_planner.sequence_models import (
     BASE_SIGMA,
@@ -226,47 +224,6 @@ def test_the_search_is_anytime_and_warm_started():
     assert np.linalg.norm(plan.action) <= 0.1 + 1e-12
     # the next cycle starts from this plan, shifted by the ticks that passed
     np.testing.assert_allclose(planner._warm(3)[0], plan.commands[3])
-
-
-def test_no_round_is_begun_that_would_end_past_the_budget_counted_from_the_cycle_start():
-    """Rounds of 3 ms within a 14 ms budget: four (the fifth would end at 15 ms), the cycle over at 12 ms;
-    with 7 ms already spent observing the state (``started`` earlier), two."""
-    scenario = _gap_scenario()
-    world = reset(scenario, 20, np.random.default_rng(0), 0.0)
-    now = {"t": 0.0}
-
-    class Timed(DefenderHazard):
-        def __call__(self, paths):
-            now["t"] += 0.003 if paths.shape[1] > 1 else 0.0  # scoring a round's candidates takes 3 ms
-            return super().__call__(paths)
-
-    def cycle(planner, started):
-        now["t"] = 0.0
-        hazard = Timed(np.tile(world.defender_pos, (planner.horizon, 1, 1)), np.ones(planner.horizon), 6.0)
-        state = (0, world.attacker_pos, world.attacker_vel, scenario.target, scenario.target_radius)
-        return planner.plan(*state, hazard, lambda: now["t"], started)
-
-    planner = SequencePlanner(np.random.default_rng(0), max_rounds=100, budget_s=0.014)
-    assert cycle(planner, 0.0).rounds == 4 and now["t"] == pytest.approx(0.012)
-    assert planner.round_s_ == pytest.approx(0.003)
-    assert cycle(planner, -0.007).rounds == 2 and now["t"] - -0.007 <= 0.014
-
-
-def test_the_decider_budgets_observing_and_planning_a_state_together():
-    """Observed at t = 0 s on the planner's clock and planned at 1 s: the budget is spent, one round; observed
-    without the clock: the budget counts from the plan, and no time passes on this clock, all rounds."""
-    p = dict(PLANNER_DEFAULTS)
-    p.update(planner="has", search="cem")
-    scenario = _gap_scenario()
-    world = arrays(reset(scenario, 20, np.random.default_rng(0), 0.0), scenario)
-    model = {"tick": world.tick, "forecast": np.tile([760.0, 500.0, 40.0, 20.0, 0.0], (800, 1))}
-    rounds = []
-    for observed_at in (0.0, None):
-        decider = Decider(dict(p))
-        decider.observe(world, None if observed_at is None else (lambda t=observed_at: t))
-        decider.plan(world, model, lambda: 1.0)
-        rounds.append(decider.last_plan.rounds)
-    assert rounds == [1, decider.sequence.planner.max_rounds]
 
 
 def test_a_late_has_forecast_is_shifted_and_counted_not_replaced():

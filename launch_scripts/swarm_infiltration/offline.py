@@ -3,12 +3,11 @@ as fast as they compute, with each model update and each decision charged its me
 that the swarm moves on while they think, as it does in a real-time episode (paper 4.2.2: the world does
 not wait).
 
-The timeline per tick: the world steps with the command in force; the model observes the new state and
-works through the tick, update after update from the newest state (HAS:
+The timeline per tick: the world steps with the command in force; the model and the decider observe the new
+state; the model works through the tick, update after update from the newest state (HAS:
 :meth:`EllipseForecaster.update`, DSS: :meth:`DSSModel.iterate`), each output reaching the planner when its
-compute time has passed, as the same message the model node publishes; the decider observes the state and,
-if it is free, decides from it and the newest model output (:class:`attacker_planner.decision.Decider`;
-observing and deciding are one cycle, charged and budgeted together), and its command is in force
+compute time has passed, as the same message the model node publishes; a planner that is free decides from
+the newest state and model output (:class:`attacker_planner.decision.Decider`), and its command is in force
 from the first step that starts after its compute time (within one tick: the next step, as the simulator
 node applies the newest command at each tick). The model and the planner each have a core of their own
 here; in a real-time episode on two shared cores they also wait for each other and for the simulator, so
@@ -166,6 +165,7 @@ class OfflineEpisode:
                     samples[world.tick] = world.defender_pos
             elif self.model_kind is not None:
                 self.dss.observe(world.tick, world.defender_pos, world.defender_vel)
+            self.decider.observe(state)
             now = world.tick / TICKS_PER_SECOND
             model_free = max(model_free, now)
             while self.model_kind is not None and model_free < now + 1.0 / TICKS_PER_SECOND:
@@ -181,9 +181,8 @@ class OfflineEpisode:
             while outputs and outputs[0][0] <= world.tick:
                 message = outputs.popleft()[1]
                 model = forecast_of(message) if self.model_kind == "has" else estimate_of(message)
-            t0 = self.clock()  # observing the state and planning from it are one planner cycle
-            self.decider.observe(state, self.clock)
             if world.tick >= planner_free and world.tick >= self.observe_ticks:
+                t0 = self.clock()
                 accel = self.decider.plan(state, model, self.clock)
                 spent = self.clock() - t0
                 planner_s.append(spent)

@@ -48,7 +48,6 @@ class Decider:
         self.last_plan: SequencePlan | None = None
         self.last_action: np.ndarray | None = None  # the paper search's last constant action
         self.counts = {"naive_fallbacks": 0, "no_model": 0}
-        self.observed_: tuple[int, float] | None = None  # (tick, clock time) the newest state's observing began
 
     def tune(self, name: str, value: Any) -> None:
         """Put a checked new value of a :data:`LIVE` parameter into effect from the next decision on."""
@@ -108,12 +107,9 @@ class Decider:
             )
             self.mc.plan_dss(here, np.zeros(2), target, 10.0, swarm, 6.0)
 
-    def observe(self, world: Any, clock: Callable[[], float] | None = None) -> None:
-        """Every state, whether planned from or not (the sequence search measures its forecasts' error and
-        learns the members' flow). With ``clock``, the sequence search's budget for this state counts from
-        here, so that observing and planning it take one budget together."""
+    def observe(self, world: Any) -> None:
+        """Every state, whether planned from or not (the sequence search measures its forecasts' error)."""
         if self.sequence is not None:
-            self.observed_ = (world.tick, clock()) if clock is not None else None
             self.sequence.observe(world.tick, world.defender_pos, world.defender_vel)
 
     def plan(self, world: Any, model: dict[str, Any] | None, clock: Callable[[], float] | None) -> np.ndarray:
@@ -174,15 +170,11 @@ class Decider:
         return paths[:, 0]
 
     def _plan_sequence(self, world: Any, model: dict[str, Any], clock: Callable[[], float] | None) -> np.ndarray:
-        """One cycle of the sequence search (``search:=cem``) on the newest model output, its budget counted
-        from when this state's observing began (:meth:`observe`)."""
-        began = self.observed_
-        started = began[1] if began is not None and began[0] == world.tick and clock is not None else None
+        """One cycle of the sequence search (``search:=cem``) on the newest model output."""
         if self.kind == "has":
-            args = (model["tick"], model["forecast"], self.p["stale_ticks"])
+            plan = self.sequence.plan(world, model["tick"], model["forecast"], self.p["stale_ticks"], clock)
         else:
-            args = (model["params"].as_array(), model["waypoints"], model["current"])
-        plan = self.sequence.plan(world, *args, clock, started)
+            plan = self.sequence.plan(world, model["params"].as_array(), model["waypoints"], model["current"], clock)
         self.last_plan = plan
         return plan.action
 

@@ -90,11 +90,7 @@ PARAMETERS = (
         120,
         ParameterDescriptor("model output older than this: naive (paper search) or counted (cem)", from_value=1),
     ),
-    ParameterSpec(
-        "budget_ms",
-        14.0,
-        ParameterDescriptor("cem: wall-clock budget of one plan cycle, observing its state included", from_value=0.0),
-    ),
+    ParameterSpec("budget_ms", 12.0, ParameterDescriptor("cem: wall-clock budget of one plan cycle", from_value=0.0)),
     ParameterSpec(
         "failure_cost", 3000.0, ParameterDescriptor("cem: ticks a capture costs (the risk's price)", from_value=0.0)
     ),
@@ -219,7 +215,7 @@ class PlannerNode(Node):
         if world is None:
             return
         self.state = world
-        self.decider.observe(world, time.perf_counter)
+        self.decider.observe(world)
 
     def on_status(self, msg: Any) -> None:
         if msg.phase not in PHASES:

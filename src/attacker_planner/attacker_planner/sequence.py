@@ -11,8 +11,7 @@ loiter point. Each cycle is an anytime cross-entropy search:
 2. every round scores its candidates (:mod:`attacker_planner.plan_cost`: time to target plus the price of the
    expected captures, one near pass of ``encounter_ticks`` ticks counting as one encounter), refits a
    Gaussian to the best ``elite`` and samples the next round from it;
-3. rounds stop before ``budget_s`` on the injected clock runs out (a round is not begun that the measured
-   time of one would take past it; or at ``max_rounds``); the best plan so far is always there;
+3. rounds stop at ``budget_s`` on the injected clock (or ``max_rounds``); the best plan so far is always there;
    a plan that does not reach the target within the horizon still has to get there later: once the openings
    (plans that reach the target) of at least ``patience_ticks``/2 have been seen, it also costs what waiting
    for an opening has cost in this run (:meth:`SequencePlanner.later_cost`, optimal stopping on the openings
@@ -68,7 +67,7 @@ class SequencePlanner:
     samples: int = 48
     elite: int = 6
     max_rounds: int = 8
-    budget_s: float = 0.014
+    budget_s: float = 0.012
     max_accel: float = 0.1
     drive_speed: float = 1.0
     init_std: float = 0.35
@@ -86,7 +85,6 @@ class SequencePlanner:
     best_tick_: int = field(default=-1, init=False)
     openings_: deque = field(default_factory=deque, init=False)
     rescore_s_: float = field(default=0.0, init=False)
-    round_s_: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
         if self.patience not in ("stopping", "quartile"):
@@ -204,7 +202,6 @@ class SequencePlanner:
         later = self.later(tick)
         opening = (math.inf, math.inf)
         while True:
-            begun = clock() if clock is not None else 0.0
             noise = self.rng.standard_normal((self.samples, *mean.shape))
             drawn = self._clip(mean + std * noise)
             seeds = [mean[None]] if rounds else [fixed, *(() if warm is None else (warm[None],))]
@@ -225,16 +222,10 @@ class SequencePlanner:
             elite = np.array([item[1] for item in pool[: self.elite]])
             mean = elite.mean(axis=0)
             std = np.maximum(elite.std(axis=0), self.min_std)
-            if rounds >= self.max_rounds:
+            # leave room for re-scoring the best near candidate on the interaction-aware forecast
+            reserve = self.rescore_s_ if any(item[6] for item in pool) else 0.0
+            if rounds >= self.max_rounds or (clock is not None and clock() - started + reserve >= self.budget_s):
                 break
-            if clock is not None:
-                now = clock()
-                spent = now - begun
-                self.round_s_ = spent if self.round_s_ == 0.0 else self.round_s_ + 0.2 * (spent - self.round_s_)
-                # leave room for another round and for re-scoring the best near candidate (interaction-aware)
-                reserve = self.round_s_ + (self.rescore_s_ if any(item[6] for item in pool) else 0.0)
-                if now - started + reserve >= self.budget_s:
-                    break
         chosen, rescored = self._rescore(pool, hazard, later, clock, started)
         if math.isfinite(opening[0]):
             self.openings_.append((tick, *opening))
@@ -264,7 +255,7 @@ class SequencePlanner:
             if not item[6]:
                 checked.append(item)
                 continue
-            if rescored and clock is not None and clock() - started + self.rescore_s_ >= self.budget_s:
+            if rescored and clock is not None and clock() - started >= self.budget_s:
                 continue
             t0 = clock() if clock is not None else 0.0
             h, _ = hazard.rescore(item[2][:, None], item[3][:, None])

@@ -117,17 +117,8 @@ class DSSSequence:
         """Measure the forecasts made earlier against the swarm observed at ``tick``."""
         self.audit.observe(tick, defender_pos)
 
-    def plan(
-        self,
-        world: Any,
-        params: np.ndarray,
-        waypoints: np.ndarray,
-        current: int,
-        clock: Callable | None,
-        started: float | None = None,
-    ):
-        """The cycle's plan; its budget counts from ``started`` on ``clock`` (default: now)."""
-        started = clock() if clock is not None and started is None else started
+    def plan(self, world: Any, params: np.ndarray, waypoints: np.ndarray, current: int, clock: Callable | None):
+        started = clock() if clock is not None else None
         state = (world.tick, world.defender_pos, world.defender_vel, current, waypoints, params)
         defenders = self.forecast.positions(*state)
         fresh = min(self.fresh_ticks, len(defenders))
@@ -193,16 +184,9 @@ class HASSequence:
         return forecast[index]
 
     def plan(
-        self,
-        world: Any,
-        source_tick: int,
-        forecast: np.ndarray,
-        stale_ticks: int,
-        clock: Callable | None,
-        started: float | None = None,
+        self, world: Any, source_tick: int, forecast: np.ndarray, stale_ticks: int, clock: Callable | None
     ) -> SequencePlan:
-        """The cycle's plan; its budget counts from ``started`` on ``clock`` (default: now)."""
-        started = clock() if clock is not None and started is None else started
+        started = clock() if clock is not None else None
         if world.tick - source_tick > stale_ticks:
             self.stale_ += 1
         ellipses = self.ellipses(world.tick, source_tick, forecast)
