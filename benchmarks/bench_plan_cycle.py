@@ -11,7 +11,11 @@ and the candidates weighed per cycle. HAS plans with the planner's default membe
 flow over ``reflex_ticks``), HAS cv with ``reflex_forecast:=constant_velocity``. The goal is one tick
 (16.7 ms), so that the attacker replans every tick.
 
-    python benchmarks/bench_plan_cycle.py [--repeats 10] [--budget-ms 12]
+    python benchmarks/bench_plan_cycle.py [--repeats 10] [--budget-ms 12] [--threads 1]
+
+``--threads``: numba's threads for the swarm simulations, as the planner node's ``threads`` parameter (default
+1, the node's: on the 2-core machine a second thread makes a one-world simulation slower, not faster); BLAS
+is held to one thread, as in the nodes.
 """
 
 from __future__ import annotations
@@ -19,7 +23,9 @@ from __future__ import annotations
 import argparse
 import time
 
+import numba
 import numpy as np
+from threadpoolctl import threadpool_limits
 from timing import median_ms
 
 from attacker_planner.kinematics import sample_actions
@@ -176,7 +182,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--budget-ms", type=float, default=12.0)
+    parser.add_argument(
+        "--threads", type=int, default=DEFAULTS["threads"], choices=range(1, numba.config.NUMBA_NUM_THREADS + 1)
+    )
     args = parser.parse_args()
+    numba.set_num_threads(args.threads)
+    threadpool_limits(limits=1)
     scenario = load_scenario("hard")
     target = np.array(scenario.target)
     print(

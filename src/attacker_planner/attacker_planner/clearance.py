@@ -80,8 +80,20 @@ def swarm_grids(defenders: np.ndarray, cap: float) -> SwarmGrids:
     return SwarmGrids(defenders, *_build(defenders, float(cap)))
 
 
+@nb.njit(cache=True, inline="always")
+def _nearest_in_cell(px, py, defenders, order, starts, t, k, best):
+    """The smaller of ``best`` and the squared distance from (px, py) to the nearest defender of cell k."""
+    for idx in range(starts[k], starts[k + 1]):
+        j = order[t, idx]
+        dx, dy = px - defenders[t, j, 0], py - defenders[t, j, 1]
+        best = min(best, dx * dx + dy * dy)
+    return best
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _clearance(paths, defenders, order, starts, offsets, origin, shape, cell, cap):
+    """The point's own cell first, then only the neighbouring cells that can hold a nearer defender than the
+    nearest so far (the rectangle of the cell is nearer than it): the same minimum as scanning all nine."""
     ticks, count = paths.shape[0], paths.shape[1]
     out = np.full((ticks, count), cap)
     if defenders.shape[1] == 0:
@@ -96,14 +108,16 @@ def _clearance(paths, defenders, order, starts, offsets, origin, shape, cell, ca
             if ci < -1 or ri < -1 or ci > cols or ri > rows:
                 continue
             best = cap * cap
+            if 0 <= ci < cols and 0 <= ri < rows:
+                best = _nearest_in_cell(px, py, defenders, order, starts, t, base + ri * cols + ci, best)
             for rr in range(max(ri - 1, 0), min(ri + 2, rows)):
+                gy = max(y0 + rr * size - py, py - (y0 + (rr + 1) * size), 0.0)
                 for cc in range(max(ci - 1, 0), min(ci + 2, cols)):
-                    k = base + rr * cols + cc
-                    for idx in range(starts[k], starts[k + 1]):
-                        j = order[t, idx]
-                        dx, dy = px - defenders[t, j, 0], py - defenders[t, j, 1]
-                        d2 = dx * dx + dy * dy
-                        best = min(best, d2)
+                    if rr == ri and cc == ci:
+                        continue
+                    gx = max(x0 + cc * size - px, px - (x0 + (cc + 1) * size), 0.0)
+                    if gx * gx + gy * gy < best:
+                        best = _nearest_in_cell(px, py, defenders, order, starts, t, base + rr * cols + cc, best)
             out[t, r] = math.sqrt(best)
     return out
 

@@ -179,11 +179,18 @@ class PatrolFlow:
         start = self.rng.choice(whole, self.samples)
         member = self.rng.integers(0, self._pos.shape[0], self.samples)
         slot = start % self._span
+        row = member * self._span + slot
         features = self._features(
-            self._pos[member, slot], self._vel[member, slot], self._centre[slot], self._mean_vel[slot]
+            self._rows(self._pos, row), self._rows(self._vel, row), self._centre[slot], self._mean_vel[slot]
         )
         residual = np.empty((self.samples, len(self._knots), 2), dtype=np.float32)
         self._fit, self._begun_at = _Fit(start, member, features, residual), now
+
+    @staticmethod
+    def _rows(history: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """Entries (member, slot) of a history (N, span, 2) by flat index member * span + slot, any shape:
+        a take on the (N * span, 2) view, several times faster than indexing two axes with arrays."""
+        return np.take(history.reshape(-1, 2), row, axis=0)
 
     def _advance(self) -> None:
         """Gather the next share of the residuals: the displacement at each knot less the member's kept
@@ -192,13 +199,12 @@ class PatrolFlow:
         share = -(-len(fit.start) // self.fit_ticks)
         rows = slice(fit.done, fit.done + share)
         start, member = fit.start[rows], fit.member[rows]
-        slot = start % self._span
-        ahead = (start[:, None] + self._knots[None]) % self._span
-        here, vel = self._pos[member, slot], self._vel[member, slot]
+        base = member * self._span
+        row = base + start % self._span
+        ahead = base[:, None] + (start[:, None] + self._knots[None]) % self._span
+        here, vel = self._rows(self._pos, row), self._rows(self._vel, row)
         kept = self._kept[self._knots - 1]
-        fit.residual[rows] = (
-            self._pos[member[:, None], ahead] - here[:, None] - 2.0 * kept[None, :, None] * vel[:, None]
-        )
+        fit.residual[rows] = self._rows(self._pos, ahead) - here[:, None] - 2.0 * kept[None, :, None] * vel[:, None]
         fit.done += share
         if fit.done >= len(fit.start):
             self._tree = cKDTree(fit.features, balanced_tree=False, compact_nodes=False)

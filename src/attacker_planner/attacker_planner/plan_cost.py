@@ -30,9 +30,11 @@ from the model:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 from scipy.special import log_ndtr
 
@@ -48,13 +50,26 @@ def clearance_hazard(c: np.ndarray, capture_radius: float, sigma: np.ndarray) ->
     return -log_ndtr((c - capture_radius) / sigma[: len(c), None])
 
 
+@nb.njit(cache=True)
+def _time_to_go(paths, tx, ty, reach_radius, top_speed):
+    ticks, count = paths.shape[0], paths.shape[1]
+    cost, reach = np.empty(count), np.full(count, ticks, np.int64)
+    r2 = reach_radius * reach_radius
+    for r in range(count):
+        for t in range(ticks):
+            dx, dy = paths[t, r, 0] - tx, paths[t, r, 1] - ty
+            if dx * dx + dy * dy <= r2:
+                reach[r] = t
+                break
+        dx, dy = paths[ticks - 1, r, 0] - tx, paths[ticks - 1, r, 1] - ty
+        cost[r] = reach[r] + 1.0 if reach[r] < ticks else ticks + math.sqrt(dx * dx + dy * dy) / top_speed
+    return cost, reach
+
+
 def time_to_go(paths: np.ndarray, target: np.ndarray, reach_radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """(cost in ticks, reach tick or H) of each rollout of ``paths`` (H, V, 2)."""
-    d2 = np.sum((paths - target) ** 2, axis=2)
-    inside = d2 <= reach_radius**2
-    reach = np.where(inside.any(axis=0), inside.argmax(axis=0), paths.shape[0])
-    final = np.sqrt(d2[-1])
-    return np.where(reach < paths.shape[0], reach + 1.0, paths.shape[0] + final / TOP_SPEED), reach
+    """(cost in ticks, reach tick or H) of each rollout of ``paths`` (H, V, 2): the first tick within
+    ``reach_radius`` of the target, plus one, or H plus the final distance at :data:`TOP_SPEED`."""
+    return _time_to_go(paths, float(target[0]), float(target[1]), float(reach_radius), TOP_SPEED)
 
 
 def expected_captures(
@@ -99,10 +114,11 @@ class DefenderHazard:
         early = self.last_clearance_[: self.interaction_ticks]
         return early.min(axis=0) < self.interaction_radius
 
-    def rescore(self, paths: np.ndarray, accels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(hazard (H, k), clearance (H, k)) of k rollouts whose first ticks use the interaction-aware swarm."""
+    def rescore(self, paths: np.ndarray, accels: np.ndarray, until: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(hazard (H, k), clearance (H, k)) of k rollouts whose first ticks use the interaction-aware swarm:
+        its first ``interaction_ticks``, or ``until`` where fewer count (a rollout's ticks up to its arrival)."""
         base = clearance(paths, self.grids_, self.cap)
-        ticks = min(self.interaction_ticks, paths.shape[0])
+        ticks = min(self.interaction_ticks, paths.shape[0], paths.shape[0] if until is None else max(until, 1))
         swarm = self.interaction(np.ascontiguousarray(accels[:ticks]))
         for i in range(paths.shape[1]):
             own = swarm_grids(swarm[:, i], self.cap)

@@ -258,7 +258,7 @@ class SequencePlanner:
             if rescored and clock is not None and clock() - started >= self.budget_s:
                 continue
             t0 = clock() if clock is not None else 0.0
-            h, _ = hazard.rescore(item[2][:, None], item[3][:, None])
+            h, _ = hazard.rescore(item[2][:, None], item[3][:, None], int(item[4]) + 1)  # ticks it counts
             if clock is not None:
                 self.rescore_s_ += 0.2 * (clock() - t0 - self.rescore_s_)
             captures = expected_captures(h, np.array([item[4]]), self.discount, self.encounter_ticks)[0]

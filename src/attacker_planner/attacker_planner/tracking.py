@@ -26,22 +26,21 @@ def track_commands(pos, vel, commands, segment_ends, drive_speed, max_accel):
     ticks = segment_ends[segments - 1]
     paths = np.empty((ticks, count, 2))
     accels = np.empty((ticks, count, 2))
-    for r in range(count):
-        x, y = pos[0], pos[1]
-        vx, vy = vel[0], vel[1]
-        k = 0
-        for t in range(ticks):
-            while t >= segment_ends[k]:
-                k += 1
-            x += vx
-            y += vy
-            vx, vy = limit(vx, vy, drive_speed)
-            ux, uy = limit(commands[r, k, 0] - vx, commands[r, k, 1] - vy, max_accel)
-            vx += ux
-            vy += uy
-            x += vx
-            y += vy
-            paths[t, r, 0], paths[t, r, 1] = x, y
+    x, y = np.full(count, pos[0]), np.full(count, pos[1])
+    vx, vy = np.full(count, vel[0]), np.full(count, vel[1])
+    k = 0
+    for t in range(ticks):  # ticks outside, plans inside: the writes of one tick are contiguous
+        while t >= segment_ends[k]:
+            k += 1
+        for r in range(count):
+            px, py = x[r] + vx[r], y[r] + vy[r]
+            qx, qy = limit(vx[r], vy[r], drive_speed)
+            ux, uy = limit(commands[r, k, 0] - qx, commands[r, k, 1] - qy, max_accel)
+            qx += ux
+            qy += uy
+            x[r], y[r] = px + qx, py + qy
+            vx[r], vy[r] = qx, qy
+            paths[t, r, 0], paths[t, r, 1] = x[r], y[r]
             accels[t, r, 0], accels[t, r, 1] = ux, uy
     return paths, accels
 
