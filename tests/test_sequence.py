@@ -226,6 +226,27 @@ def test_the_search_is_anytime_and_warm_started():
     np.testing.assert_allclose(planner._warm(3)[0], plan.commands[3])
 
 
+def test_no_re_scoring_is_begun_that_would_end_past_the_budget():
+    """The first near candidate is always re-scored; another only if the re-scoring's measured duration still
+    ends within the budget (5 ms each here, budget 12 ms: two, ending at 10 ms, where a third would end at 15)."""
+    now = [0.0]
+
+    class Hazard:
+        def rescore(self, paths, accels, until):
+            now[0] += 0.005
+            return np.zeros((len(paths), 1)), np.full((len(paths), 1), 80.0)
+
+    planner = SequencePlanner(np.random.default_rng(0), budget_s=0.012)
+    planner.rescore_s_ = 0.004
+    horizon = planner.horizon
+    pool = [
+        (100.0 + i, np.zeros((8, 2)), np.zeros((horizon, 2)), np.zeros((horizon, 2)), 50, 0.0, True) for i in range(3)
+    ]
+    chosen, rescored = planner._rescore(pool, Hazard(), (0.0, 0.0), lambda: now[0], 0.0)
+    assert rescored == 2 and now[0] == pytest.approx(0.010)
+    assert chosen[0] == pytest.approx(100.0) and chosen[6]
+
+
 def test_a_late_has_forecast_is_shifted_and_counted_not_replaced():
     scenario = _gap_scenario()
     world = reset(scenario, 20, np.random.default_rng(0), 0.0)

@@ -21,8 +21,9 @@ loiter point. Each cycle is an anytime cross-entropy search:
    (DSS's, with which its campaign was measured) instead adds to its expected captures the lower quartile of
    the openings' (a better opening than usual, whatever the wait for one);
 4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
-   swarm are re-scored on a swarm that sees the attacker on their own path, best first, within the budget;
-   near candidates that were not re-scored cannot be chosen while a checked one exists.
+   swarm are re-scored on a swarm that sees the attacker on their own path, best first (the first always,
+   another only if its measured duration ends within the budget); near candidates that were not re-scored
+   cannot be chosen while a checked one exists.
 
 Deterministic for a seeded generator and a fixed number of rounds; no clock is read unless one is given.
 """
@@ -255,8 +256,8 @@ class SequencePlanner:
             if not item[6]:
                 checked.append(item)
                 continue
-            if rescored and clock is not None and clock() - started >= self.budget_s:
-                continue
+            if rescored and clock is not None and clock() - started + self.rescore_s_ > self.budget_s:
+                continue  # another one would end past the budget
             t0 = clock() if clock is not None else 0.0
             h, _ = hazard.rescore(item[2][:, None], item[3][:, None], int(item[4]) + 1)  # ticks it counts
             if clock is not None:

@@ -5,11 +5,11 @@ from them (:mod:`attacker_planner.plan_cost`). Pure: the node passes states, mod
 - :class:`DSSSequence`: the estimated swarm simulated without the attacker (shared by all candidates,
   :class:`~attacker_planner.swarm_forecast.SwarmForecast`, whose simulation is re-anchored on a newer state
   only every ``reanchor_ticks``), its first ``fresh_ticks`` re-simulated from a state at most
-  ``fresh_every`` - 1 ticks old (where a few pixels decide, the forecast starts from what is seen now; a
-  60-tick simulation of 240 defenders takes 2.2 ms, a fifth of the cycle, so it is not redone every tick),
-  and, for the candidates that come
-  near it, the swarm re-simulated from the newest state with the attacker on the candidate's own path (the
-  defenders count it as a flock-mate, as the real ones do).
+  ``fresh_every`` + 1 ticks old (where a few pixels decide, the forecast starts from what is seen now; a
+  60-tick simulation of 240 defenders takes 4.4 ms on one core, a third of the cycle, so it is not redone
+  every tick, and it is built half per cycle, so that no cycle pays for all of it), and, for the candidates
+  that come near it, the swarm re-simulated from the newest state with the attacker on the candidate's own
+  path up to its arrival (the defenders count it as a flock-mate, as the real ones do).
 - :class:`HASSequence`: the newest ellipse forecast, shifted to the current tick however old it is (a late
   forecast is counted, never replaced by naive), widened by its measured error, and for the first
   ``reflex_ticks`` the observed defenders' own forecast (the patrol's flow,
@@ -110,7 +110,7 @@ class DSSSequence:
 
     def __post_init__(self) -> None:
         self.forecast = SwarmForecast(self.planner.horizon, self.reanchor_ticks, chunk=self.chunk)
-        self.near = SwarmForecast(self.fresh_ticks, self.fresh_every, chunk=self.fresh_ticks)
+        self.near = SwarmForecast(self.fresh_ticks, self.fresh_every, chunk=self.fresh_ticks // 2)
         self.audit = ForecastAudit(defender_error)
 
     def observe(self, tick: int, defender_pos: np.ndarray, defender_vel: np.ndarray) -> None:
