@@ -11,7 +11,7 @@ import pytest
 from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma
 from attacker_planner.clearance import clearance, swarm_grids
 from attacker_planner.montecarlo import MonteCarloPlanner
-from attacker_planner.plan_cost import time_to_go
+from attacker_planner.plan_cost import expected_captures, time_to_go
 from attacker_planner.sequence import SequencePlanner
 from attacker_planner.sequence_models import (
     BASE_SIGMA,
@@ -76,6 +76,15 @@ def test_time_to_go_counts_the_reach_tick_or_the_distance_left():
     ticks, reach = time_to_go(paths, TARGET, 8.0)
     assert reach[0] == 8 and ticks[0] == 9.0  # 30 - 3t <= 8 from t = 8
     assert reach[1] == 10 and ticks[1] == pytest.approx(10 + 100.0 / 2.2)
+
+
+def test_a_short_close_pass_counts_at_least_as_its_likeliest_tick():
+    hazard = np.zeros((40, 3))
+    hazard[10:13, 0] = 2.0  # a sharp pass of 3 ticks, fewer than an encounter's 10
+    hazard[:, 1] = 0.1  # a long, faint one: the sum over encounters counts
+    hazard[30:, 2] = 5.0  # after the target: not counted
+    got = expected_captures(hazard, np.array([39, 39, 20]), 1.0, encounter_ticks=10.0)
+    np.testing.assert_allclose(got, [2.0, 0.4, 0.0])
 
 
 def test_audit_measures_the_error_by_lag_and_interpolates_a_growing_margin():

@@ -9,8 +9,11 @@ being caught at least once, times what being caught costs). λ_t is the model's 
 encounter lasts: the forecast's error persists from one tick to the next (it is one simulated future, off by
 a drift), so the ticks of one near pass are not independent chances to be caught, and summing them as such
 made every way through a dense swarm look certain death (P(caught) 0.95 and more for every plan at 240
-defenders, waiting included, so that the ranking no longer meant anything). The per-tick intensity comes
-from the model:
+defenders, waiting included, so that the ranking no longer meant anything). E is never less than the
+likeliest tick's γ^t·λ_t: a pass shorter than τ ticks is one whole encounter, not a fraction of one (the
+chance of being caught on the way is at least that of being caught at any one tick: 3 ticks at a predicted
+clearance of 5.1 px with r = 6 and σ = 1 px are P(caught) 0.40 by the sum alone, 0.82 with the floor). The
+per-tick intensity comes from the model:
 
 - DSS (:class:`DefenderHazard`): clearance c_t to the nearest forecast defender; with σ_t the forecast's
   measured error at that lookahead (its 90th-percentile distance as it is, a wider σ than HAS's per-axis
@@ -75,10 +78,13 @@ def time_to_go(paths: np.ndarray, target: np.ndarray, reach_radius: float) -> tu
 def expected_captures(
     hazard: np.ndarray, reach: np.ndarray, discount: float, encounter_ticks: float = 1.0
 ) -> np.ndarray:
-    """E = Σ_{t <= reach} γ^t·λ_t / τ per rollout; hazard λ (H, V), τ ``encounter_ticks``."""
+    """E = max(Σ_{t <= reach} γ^t·λ_t / τ, max_{t <= reach} γ^t·λ_t) per rollout; hazard λ (H, V), τ
+    ``encounter_ticks``. The chance of being caught on the way is at least that of its likeliest tick, so a
+    pass shorter than τ ticks counts as a whole encounter, not as a fraction of one."""
     ticks = np.arange(hazard.shape[0])[:, None]
     weights = np.where(ticks <= reach[None, :], discount ** ticks.astype(np.float64), 0.0)
-    return np.sum(hazard * weights, axis=0) / encounter_ticks
+    weighted = hazard * weights
+    return np.maximum(np.sum(weighted, axis=0) / encounter_ticks, weighted.max(axis=0, initial=0.0))
 
 
 @dataclass
