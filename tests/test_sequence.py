@@ -205,18 +205,14 @@ def test_waiting_is_priced_as_the_cheapest_stopping_rule_on_the_openings_seen():
     """A plan that waits costs what waiting has cost in this run: with a cheap opening (excess 10 ticks) one
     cycle in 300 and dear ones (500) otherwise, the best rule waits for the cheap one, 150 ticks on average;
     where every opening costs the same, waiting gains nothing and costs that excess; nothing before openings
-    of half the window have been seen, and openings older than the window are forgotten. The quartile rule
-    (DSS's) adds the lower quartile of the openings' expected captures instead."""
+    of half the window have been seen, and openings older than the window are forgotten."""
     planner = SequencePlanner(np.random.default_rng(0), patience_ticks=900)
-    planner.openings_.extend((t, t / 1000, 10.0 if t % 300 == 0 else 500.0) for t in range(400))
-    assert planner.later(400) == (0.0, 0.0)
-    planner.openings_.extend((t, t / 1000, 10.0 if t % 300 == 0 else 500.0) for t in range(400, 900))
-    assert planner.later(900) == pytest.approx((0.0, 150.0 + 10.0), abs=1.0)
-    quartile = replace(planner, patience="quartile")
-    quartile.openings_.extend(planner.openings_)
-    assert quartile.later(900) == pytest.approx((0.899 / 4, 0.0))
-    assert planner.later(2000) == (0.0, 0.0)
-    planner.openings_.extend((t, 0.0, 80.0) for t in range(900))
+    planner.openings_.extend((t, 10.0 if t % 300 == 0 else 500.0) for t in range(400))
+    assert planner.later(400) == 0.0
+    planner.openings_.extend((t, 10.0 if t % 300 == 0 else 500.0) for t in range(400, 900))
+    assert planner.later(900) == pytest.approx(150.0 + 10.0, abs=1.0)
+    assert planner.later(2000) == 0.0
+    planner.openings_.extend((t, 80.0) for t in range(900))
     assert planner.later_cost() == pytest.approx(80.0)
 
 
@@ -251,7 +247,7 @@ def test_no_re_scoring_is_begun_that_would_end_past_the_budget():
     pool = [
         (100.0 + i, np.zeros((8, 2)), np.zeros((horizon, 2)), np.zeros((horizon, 2)), 50, 0.0, True) for i in range(3)
     ]
-    chosen, rescored = planner._rescore(pool, Hazard(), (0.0, 0.0), lambda: now[0], 0.0)
+    chosen, rescored = planner._rescore(pool, Hazard(), lambda: now[0], 0.0)
     assert rescored == 2 and now[0] == pytest.approx(0.010)
     assert chosen[0] == pytest.approx(100.0) and chosen[6]
 

@@ -73,7 +73,6 @@ class Decider:
             max_accel=p["action_magnitude"],
             failure_cost=p["failure_cost"],
             encounter_ticks=p["encounter_ticks"],
-            patience="quartile" if self.kind == "dss" else "stopping",  # each model's measured rule (sequence.py)
         )
         if self.kind == "dss":
             return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])

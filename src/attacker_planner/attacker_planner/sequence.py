@@ -17,9 +17,7 @@ loiter point. Each cycle is an anytime cross-entropy search:
    for an opening has cost in this run (:meth:`SequencePlanner.later_cost`, optimal stopping on the openings
    of the last ``patience_ticks``: the cheapest rule "go at the first opening at most θ" over the thresholds
    θ, priced as the ticks waited plus the opening's own cost beyond the optimistic time to go), so the
-   attacker waits for a gap that is worth its wait, not for one that never comes; ``patience="quartile"``
-   (DSS's, with which its campaign was measured) instead adds to its expected captures the lower quartile of
-   the openings' (a better opening than usual, whatever the wait for one);
+   attacker waits for a gap that is worth its wait, not for one that never comes (both models);
 4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
    swarm are re-scored on a swarm that sees the attacker on their own path, best first (the first always,
    another only if its measured duration ends within the budget); near candidates that were not re-scored
@@ -76,10 +74,8 @@ class SequencePlanner:
     failure_cost: float = 3000.0
     discount: float = 0.995
     reach_margin: float = 2.0
-    patience: str = "stopping"
     patience_ticks: int = 900
     patience_levels: int = 16
-    patience_quantile: float = 0.25
     risk_slope: float = 0.05
     encounter_ticks: float = 10.0
     best_: np.ndarray | None = field(default=None, init=False)
@@ -88,8 +84,6 @@ class SequencePlanner:
     rescore_s_: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
-        if self.patience not in ("stopping", "quartile"):
-            raise ValueError(f"patience must be 'stopping' or 'quartile', got {self.patience!r}")
         self.ends_ = segment_ends(self.durations)
         self.starts_ = np.concatenate([[0], self.ends_[:-1]])
 
@@ -129,16 +123,14 @@ class SequencePlanner:
         per_tick = np.concatenate([self.best_[shift:], np.repeat(self.best_[-1:], shift, axis=0)])
         return per_tick[self.starts_]
 
-    def later(self, tick: int) -> tuple[float, float]:
-        """(expected captures, ticks) a plan that has not reached the target still costs beyond its own risk
-        and optimistic time to go, by the ``patience`` rule (module docstring)."""
+    def later(self, tick: int) -> float:
+        """Ticks a plan that has not reached the target still costs beyond its own risk and optimistic time to
+        go: :meth:`later_cost` once openings of ``patience_ticks``/2 have been seen, else nothing."""
         while self.openings_ and tick - self.openings_[0][0] > self.patience_ticks:
             self.openings_.popleft()
         if not self.openings_ or tick - self.openings_[0][0] < self.patience_ticks // 2:
-            return 0.0, 0.0
-        if self.patience == "quartile":
-            return float(np.quantile([c for _, c, _ in self.openings_], self.patience_quantile)), 0.0
-        return 0.0, self.later_cost()
+            return 0.0
+        return self.later_cost()
 
     def later_cost(self) -> float:
         """Ticks a plan that has not reached the target still costs beyond its optimistic time to go.
@@ -147,10 +139,9 @@ class SequencePlanner:
         cheapest reaching plan's excess e_j (cost minus the optimistic time to go). For a threshold θ (one of
         ``patience_levels`` quantiles of e) the rule "go at the first opening with e <= θ" costs, from a start
         s, the ticks to that opening plus its e; the window is read as repeating, so every start has one. The
-        cheapest rule's mean over the starts is the price (:meth:`later` applies it once openings of
-        ``patience_ticks``/2 have been seen).
+        cheapest rule's mean over the starts is the price.
         """
-        ticks, _, excess = np.array(self.openings_, float).T
+        ticks, excess = np.array(self.openings_, float).T
         n, span = len(ticks), ticks[-1] - ticks[0] + 1.0
         thresholds = np.quantile(excess, np.linspace(0.0, 1.0, self.patience_levels))
         index = np.arange(2 * n)
@@ -160,14 +151,13 @@ class SequencePlanner:
         value = when[first] - ticks[None, :] + excess[first % n]
         return float(value.mean(axis=1).min())
 
-    def _score(self, commands, pos, vel, target, reach_radius, hazard: Hazard, later: tuple[float, float]):
+    def _score(self, commands, pos, vel, target, reach_radius, hazard: Hazard, later: float):
         paths, accels = track_commands(pos, vel, commands, self.ends_, self.drive_speed, self.max_accel)
         ticks, reach = time_to_go(paths, target, reach_radius)
         h = hazard(paths)
         captures = expected_captures(h, reach, self.discount, self.encounter_ticks)
         waits = reach >= paths.shape[0]  # not there yet: the usual price of waiting
-        captures = np.where(waits, captures + later[0], captures)
-        return ticks + self.risk_cost(captures) + np.where(waits, later[1], 0.0), paths, accels, reach, captures
+        return ticks + self.risk_cost(captures) + np.where(waits, later, 0.0), paths, accels, reach, captures
 
     def risk_cost(self, captures: np.ndarray | float) -> np.ndarray | float:
         """Ticks that E expected captures cost: failure_cost·P(caught), plus a small share per capture so
@@ -201,7 +191,7 @@ class SequencePlanner:
         pool: list[tuple] = []
         rounds = 0
         later = self.later(tick)
-        opening = (math.inf, math.inf)
+        opening = math.inf
         while True:
             noise = self.rng.standard_normal((self.samples, *mean.shape))
             drawn = self._clip(mean + std * noise)
@@ -213,7 +203,7 @@ class SequencePlanner:
             reaching = reach < self.horizon
             if reaching.any():
                 excess = float(cost[reaching].min()) - float(np.linalg.norm(to_target)) / TOP_SPEED
-                opening = (min(opening[0], float(captures[reaching].min())), min(opening[1], excess))
+                opening = min(opening, excess)
             near = hazard.interacting() if hasattr(hazard, "interacting") else np.zeros(len(cost), bool)
             for i in np.argsort(cost)[: self.elite]:
                 pool.append((cost[i], commands[i], paths[:, i], accels[:, i], reach[i], captures[i], near[i]))
@@ -227,9 +217,9 @@ class SequencePlanner:
             reserve = self.rescore_s_ if any(item[6] for item in pool) else 0.0
             if rounds >= self.max_rounds or (clock is not None and clock() - started + reserve >= self.budget_s):
                 break
-        chosen, rescored = self._rescore(pool, hazard, later, clock, started)
-        if math.isfinite(opening[0]):
-            self.openings_.append((tick, *opening))
+        chosen, rescored = self._rescore(pool, hazard, clock, started)
+        if math.isfinite(opening):
+            self.openings_.append((tick, opening))
         cost_, commands, path, accels, reach, captures, _ = chosen
         per_tick = np.repeat(commands, self.durations, axis=0)
         self.best_, self.best_tick_ = per_tick, tick
@@ -247,7 +237,7 @@ class SequencePlanner:
             rescored=rescored,
         )
 
-    def _rescore(self, pool, hazard, later, clock, started):
+    def _rescore(self, pool, hazard, clock, started):
         """Re-score the best near candidates on the interaction-aware forecast, best first, within the budget."""
         if not hasattr(hazard, "rescore") or not any(item[6] for item in pool):
             return pool[0], 0
@@ -263,8 +253,6 @@ class SequencePlanner:
             if clock is not None:
                 self.rescore_s_ += 0.2 * (clock() - t0 - self.rescore_s_)
             captures = expected_captures(h, np.array([item[4]]), self.discount, self.encounter_ticks)[0]
-            if item[4] >= self.horizon:
-                captures += later[0]
             ticks = item[0] - self.risk_cost(item[5])  # its time to go, with the ticks of waiting if it waits
             checked.append((ticks + self.risk_cost(captures), *item[1:5], captures, True))
             rescored += 1
