@@ -11,7 +11,7 @@ import pytest
 from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma
 from attacker_planner.clearance import clearance, swarm_grids
 from attacker_planner.montecarlo import MonteCarloPlanner
-from attacker_planner.plan_cost import expected_captures, time_to_go
+from attacker_planner.plan_cost import DefenderHazard, expected_captures, time_to_go
 from attacker_planner.sequence import SequencePlanner
 from attacker_planner.sequence_models import (
     BASE_SIGMA,
@@ -199,6 +199,23 @@ def test_it_waits_for_the_gap_where_the_papers_planner_is_caught():
     paper = [_gap_episode("paper", seed, start) for seed, start in cases]
     assert cem == [Outcome.REACHED] * len(cases), cem
     assert paper.count(Outcome.CAPTURED) >= 2, paper
+
+
+def test_a_way_round_a_wall_on_the_straight_line_is_found_in_one_round():
+    """A static wall of defenders across the straight line, 80 px wide, 100 px short of the target: in the
+    first round the families that go round to the target from another side reach it well clear of the wall;
+    without them (``detour_angles=()``) the round's best plan does not reach the target."""
+    attacker = np.array([800.0, 500.0])
+    wall = np.stack([np.full(21, 650.0), np.linspace(460.0, 540.0, 21)], axis=1)
+    for detour in ((45.0, -45.0, 90.0, -90.0, 135.0, -135.0), ()):
+        for seed in range(3):
+            planner = SequencePlanner(np.random.default_rng(seed), max_rounds=1, detour_angles=detour)
+            hazard = DefenderHazard(np.tile(wall, (planner.horizon, 1, 1)), np.full(planner.horizon, 2.0), 6.0)
+            plan = planner.plan(0, attacker, np.zeros(2), TARGET, 10.0, hazard)
+            if detour:
+                assert plan.ticks_to_target is not None and plan.clearance > 30.0, plan
+            else:
+                assert plan.ticks_to_target is None, plan
 
 
 def test_waiting_is_priced_as_the_cheapest_stopping_rule_on_the_openings_seen():

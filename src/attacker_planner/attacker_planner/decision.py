@@ -19,7 +19,13 @@ from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.naive import flee_accel, naive_accel
 from attacker_planner.patrol_flow import PatrolFlow
 from attacker_planner.sequence import SequencePlan, SequencePlanner
-from attacker_planner.sequence_models import ConstantVelocity, DSSSequence, HASSequence, MemberForecast
+from attacker_planner.sequence_models import (
+    RISK_DISCOUNT,
+    ConstantVelocity,
+    DSSSequence,
+    HASSequence,
+    MemberForecast,
+)
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_models.has.ellipse import chi2_scale
 from swarm_msgs_py.convert import WorldArrays
@@ -73,6 +79,7 @@ class Decider:
             max_accel=p["action_magnitude"],
             failure_cost=p["failure_cost"],
             encounter_ticks=p["encounter_ticks"],
+            discount=RISK_DISCOUNT[self.kind],
         )
         if self.kind == "dss":
             return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])

@@ -7,7 +7,8 @@ loiter point. Each cycle is an anytime cross-entropy search:
 
 1. the first round samples around the previous cycle's best plan shifted by the ticks that passed (warm
    start), plus fixed families: full speed to the target, holding, waiting 1..K segments then going, and
-   full speed at ±30°, ±60°, ±90° off the target bearing and away from it;
+   full speed at ±30°, ±60°, ±90° off the target bearing and away from it, and going round to the target
+   from another side (``detour_angles``);
 2. every round scores its candidates (:mod:`attacker_planner.plan_cost`: time to target plus the price of the
    expected captures, one near pass of ``encounter_ticks`` ticks counting as one encounter), refits a
    Gaussian to the best ``elite`` and samples the next round from it;
@@ -78,6 +79,7 @@ class SequencePlanner:
     patience_levels: int = 16
     risk_slope: float = 0.05
     encounter_ticks: float = 10.0
+    detour_angles: tuple[float, ...] = (45.0, -45.0, 90.0, -90.0, 135.0, -135.0)
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
     openings_: deque = field(default_factory=deque, init=False)
@@ -99,18 +101,36 @@ class SequencePlanner:
         norm = np.linalg.norm(commands, axis=-1, keepdims=True)
         return commands * np.minimum(1.0, self.speed / np.maximum(norm, 1e-12))
 
-    def _families(self, bearing: float) -> np.ndarray:
-        """Fixed candidates (F, K, 2): go, hold, wait k segments then go, go at angles off the bearing."""
+    def _heading(self, angle: float) -> np.ndarray:
+        return self.speed * np.array([math.cos(angle), math.sin(angle)])
+
+    def _families(self, pos: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Fixed candidates (F, K, 2): go, hold, wait k segments then go, go at angles off the bearing, and
+        go round: head for a point half the distance out from the target at ``detour_angles`` off the side
+        the attacker is on, for the segments whose end is nearest its arrival there, then for the target
+        from where that leg ends (both at :data:`TOP_SPEED`), so that a way in from another side of the
+        swarm is a starting point of the search, not only of its noise."""
         k = len(self.durations)
-        go = self.speed * np.array([math.cos(bearing), math.sin(bearing)])
+        to_target = target - pos
+        bearing = math.atan2(to_target[1], to_target[0])
+        go = self._heading(bearing)
         plans = [np.tile(go, (k, 1)), np.zeros((k, 2))]
         for wait in range(1, k):
             plan = np.tile(go, (k, 1))
             plan[:wait] = 0.0
             plans.append(plan)
         for off in (30, -30, 60, -60, 90, -90, 180):
-            angle = bearing + math.radians(off)
-            plans.append(np.tile(self.speed * np.array([math.cos(angle), math.sin(angle)]), (k, 1)))
+            plans.append(np.tile(self._heading(bearing + math.radians(off)), (k, 1)))
+        radius = 0.5 * float(np.linalg.norm(to_target))
+        for off in self.detour_angles:
+            side = bearing + math.pi + math.radians(off)
+            via = target + radius * np.array([math.cos(side), math.sin(side)]) - pos
+            segments = int(np.argmin(np.abs(self.ends_ - np.linalg.norm(via) / TOP_SPEED))) + 1
+            leg = math.atan2(via[1], via[0])
+            turn = target - pos - TOP_SPEED * self.ends_[segments - 1] * np.array([math.cos(leg), math.sin(leg)])
+            plan = np.tile(self._heading(math.atan2(turn[1], turn[0])), (k, 1))
+            plan[:segments] = self._heading(leg)
+            plans.append(plan)
         return np.array(plans)
 
     def _warm(self, tick: int) -> np.ndarray | None:
@@ -183,8 +203,7 @@ class SequencePlanner:
         target = np.asarray(target, float)
         reach_radius = max(target_radius - self.reach_margin, 0.5 * target_radius)
         to_target = target - pos
-        bearing = math.atan2(to_target[1], to_target[0])
-        fixed = self._families(bearing)
+        fixed = self._families(pos, target)
         warm = self._warm(tick)
         mean = warm if warm is not None else fixed[0]
         std = np.full_like(mean, self.init_std)

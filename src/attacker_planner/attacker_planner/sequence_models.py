@@ -55,6 +55,15 @@ BASE_SIGMA = 0.3
 """px of position error assumed even at lookahead 0 (the forecast's error is measured on top of it)."""
 
 
+RISK_DISCOUNT = {"dss": 0.99, "has": 0.995}
+"""Per-tick discount γ of the risk ahead (:func:`~attacker_planner.plan_cost.expected_captures`), by model.
+The plan is made again every tick, so the risk far ahead is one the attacker can still turn away from; γ^t
+is the weight of lookahead t. DSS prices an open-loop dash close to what it then meets (offline, medium/120:
+predicted P(caught) 0.70, caught 0.85), which is dearer than the dash it actually drives, re-planned every
+tick; with γ = 0.99 instead of 0.995 it waited less and was caught no more often (offline, docs/results).
+HAS prices the dash far lower already (predicted 0.20, caught 0.85); 0.99 made it slower (medium/240)."""
+
+
 def interaction_forecast(
     defender_pos: np.ndarray,
     defender_vel: np.ndarray,
