@@ -120,13 +120,11 @@ def test_the_defender_error_reads_as_the_per_axis_sigma_of_a_gaussian_error():
     assert per_axis_sigma(np.array([error]))[0] == pytest.approx(3.0, rel=0.03)
 
 
-def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better():
-    """Defenders see the attacker on its own path: the real swarm's reaction, in px after k ticks, for the
-    defenders that come within r_c of the attacker, on a DSS estimate 1 % off the truth. No capture ends the
-    pass (capture radius 0): which defender comes within 6 px of it is chaotic, it depends on the last bit
-    of the floating point, which can differ between CPUs."""
+def _pass_through_the_swarm(seed: int) -> tuple[np.ndarray, ...]:
+    """One pass of the attacker through 80 defenders of hard (capture radius 0): the state it starts from,
+    the attacker's start and accelerations, the true defenders of each tick and its path."""
     scenario = replace(load_scenario("hard"), capture_radius=0.0)
-    start = reset(scenario, 80, np.random.default_rng(1), 0.0)
+    start = reset(scenario, 80, np.random.default_rng(seed), 0.0)
     for _ in range(600):
         start = step(start, np.zeros(2), scenario, 10**9)
     attacker_pos, attacker_vel = start.defender_pos.mean(axis=0) + [90.0, 0.0], np.array([-1.0, 0.0])
@@ -136,21 +134,37 @@ def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better(
         world = step(world, accels[t, 0], scenario, 10**9)
         truth.append(world.defender_pos)
         path.append(world.attacker_pos)
-    truth, path = np.array(truth), np.array(path)
     assert world.outcome is None
-    near = (np.linalg.norm(truth - path[:, None], axis=2) < 70.0).any(axis=0)
-    assert near.sum() >= 10
-    learned = scenario.boids.with_values(separation_radius=30.3).as_array()
-    args = (start.defender_pos, start.defender_vel, start.waypoint_index, scenario.waypoint_array)
-    aware = interaction_forecast(*args, learned, attacker_pos, attacker_vel, accels)[:, 0]
-    blind = simulate_swarm(*args, learned, 60)[:, 0]
-    for k in (10, 20, 40, 60):
-        err_aware = np.linalg.norm(aware[k - 1] - truth[k - 1], axis=1)[near].mean()
-        err_blind = np.linalg.norm(blind[k - 1] - truth[k - 1], axis=1)[near].mean()
-        assert err_aware < 0.9 * err_blind, (k, err_aware, err_blind)
-    # with the true parameters it is the world itself
-    exact = interaction_forecast(*args, scenario.boids.as_array(), attacker_pos, attacker_vel, accels)
-    np.testing.assert_allclose(exact[:, 0], truth, atol=1e-9)
+    return scenario, start, attacker_pos, attacker_vel, accels, np.array(truth), np.array(path)
+
+
+def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better():
+    """Defenders see the attacker on its own path: the real swarm's reaction, in px after k ticks, for the
+    defenders that come within r_c of the attacker, on a DSS estimate 1 % off the truth; the median over six
+    passes of the error ratio (aware / blind). No capture ends a pass (capture radius 0), and one pass is not
+    the measure: which defender comes within a few px of the attacker is chaotic, it depends on the last bit
+    of the floating point, which differs between CPUs (one pass's ratio at 40 ticks is 0.72 on one CPU and
+    0.92 on another)."""
+    ratios = []
+    for seed in range(6):
+        scenario, start, attacker_pos, attacker_vel, accels, truth, path = _pass_through_the_swarm(seed)
+        near = (np.linalg.norm(truth - path[:, None], axis=2) < 70.0).any(axis=0)
+        assert near.sum() >= 10
+        learned = scenario.boids.with_values(separation_radius=30.3).as_array()
+        args = (start.defender_pos, start.defender_vel, start.waypoint_index, scenario.waypoint_array)
+        aware = interaction_forecast(*args, learned, attacker_pos, attacker_vel, accels)[:, 0]
+        blind = simulate_swarm(*args, learned, 60)[:, 0]
+        ratios.append(
+            [
+                np.linalg.norm(aware[k - 1] - truth[k - 1], axis=1)[near].mean()
+                / np.linalg.norm(blind[k - 1] - truth[k - 1], axis=1)[near].mean()
+                for k in (10, 20, 40, 60)
+            ]
+        )
+        # with the true parameters it is the world itself
+        exact = interaction_forecast(*args, scenario.boids.as_array(), attacker_pos, attacker_vel, accels)
+        np.testing.assert_allclose(exact[:, 0], truth, atol=1e-9)
+    assert (np.median(ratios, axis=0) < 0.9).all(), ratios
 
 
 def _gap_scenario():
@@ -216,6 +230,27 @@ def test_a_way_round_a_wall_on_the_straight_line_is_found_in_one_round():
                 assert plan.ticks_to_target is not None and plan.clearance > 30.0, plan
             else:
                 assert plan.ticks_to_target is None, plan
+
+
+def test_it_waits_for_a_closed_ring_at_rest_near_it():
+    """A closed ring of defenders 60 px round the target for the whole horizon, the attacker 300 px out: no
+    plan gets through; the first round's best plan goes in and holds at rest short of the ring and clear of
+    it (a family that goes k segments, then holds); without those families (``approach_holds=False``) the
+    best plan found keeps moving (it circles the ring at speed)."""
+    attacker = TARGET + np.array([300.0, 0.0])
+    angles = np.linspace(0.0, 2.0 * np.pi, 72, endpoint=False)
+    ring = TARGET + 60.0 * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    for holds in (True, False):
+        for seed in range(3):
+            planner = SequencePlanner(np.random.default_rng(seed), max_rounds=1, approach_holds=holds)
+            hazard = DefenderHazard(np.tile(ring, (planner.horizon, 1, 1)), np.full(planner.horizon, 2.0), 6.0)
+            plan = planner.plan(0, attacker, np.zeros(2), TARGET, 10.0, hazard)
+            left, speed = np.linalg.norm(plan.path[-1] - TARGET), np.linalg.norm(plan.path[-1] - plan.path[-2])
+            assert plan.ticks_to_target is None, plan
+            if holds:
+                assert left < 100.0 and speed < 0.1 and plan.clearance > 20.0, (left, speed, plan)
+            else:
+                assert speed > 0.5, (left, speed, plan)
 
 
 def test_waiting_is_priced_as_the_cheapest_stopping_rule_on_the_openings_seen():
