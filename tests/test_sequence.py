@@ -232,27 +232,6 @@ def test_a_way_round_a_wall_on_the_straight_line_is_found_in_one_round():
                 assert plan.ticks_to_target is None, plan
 
 
-def test_it_waits_for_a_closed_ring_at_rest_near_it():
-    """A closed ring of defenders 60 px round the target for the whole horizon, the attacker 300 px out: no
-    plan gets through; the first round's best plan goes in and holds at rest short of the ring and clear of
-    it (a family that goes k segments, then holds); without those families (``approach_holds=False``) the
-    best plan found keeps moving (it circles the ring at speed)."""
-    attacker = TARGET + np.array([300.0, 0.0])
-    angles = np.linspace(0.0, 2.0 * np.pi, 72, endpoint=False)
-    ring = TARGET + 60.0 * np.stack([np.cos(angles), np.sin(angles)], axis=1)
-    for holds in (True, False):
-        for seed in range(3):
-            planner = SequencePlanner(np.random.default_rng(seed), max_rounds=1, approach_holds=holds)
-            hazard = DefenderHazard(np.tile(ring, (planner.horizon, 1, 1)), np.full(planner.horizon, 2.0), 6.0)
-            plan = planner.plan(0, attacker, np.zeros(2), TARGET, 10.0, hazard)
-            left, speed = np.linalg.norm(plan.path[-1] - TARGET), np.linalg.norm(plan.path[-1] - plan.path[-2])
-            assert plan.ticks_to_target is None, plan
-            if holds:
-                assert left < 100.0 and speed < 0.1 and plan.clearance > 20.0, (left, speed, plan)
-            else:
-                assert speed > 0.5, (left, speed, plan)
-
-
 def test_waiting_is_priced_as_the_cheapest_stopping_rule_on_the_openings_seen():
     """A plan that waits costs what waiting has cost in this run: with a cheap opening (excess 10 ticks) one
     cycle in 300 and dear ones (500) otherwise, the best rule waits for the cheap one, 150 ticks on average;

@@ -6,10 +6,9 @@ with the attacker's real kinematics (:mod:`attacker_planner.tracking`): a zero c
 loiter point. Each cycle is an anytime cross-entropy search:
 
 1. the first round samples around the previous cycle's best plan shifted by the ticks that passed (warm
-   start), plus fixed families: full speed to the target, holding, waiting 1..K segments then going, going
-   1..K segments then holding (``approach_holds``: a loiter point nearer the target, from which the dash is
-   shorter), full speed at ±30°, ±60°, ±90° off the target bearing and away from it, and going round to the
-   target from another side (``detour_angles``);
+   start), plus fixed families: full speed to the target, holding, waiting 1..K segments then going, and
+   full speed at ±30°, ±60°, ±90° off the target bearing and away from it, and going round to the target
+   from another side (``detour_angles``);
 2. every round scores its candidates (:mod:`attacker_planner.plan_cost`: time to target plus the price of the
    expected captures, one near pass of ``encounter_ticks`` ticks counting as one encounter), refits a
    Gaussian to the best ``elite`` and samples the next round from it;
@@ -81,7 +80,6 @@ class SequencePlanner:
     risk_slope: float = 0.05
     encounter_ticks: float = 10.0
     detour_angles: tuple[float, ...] = (45.0, -45.0, 90.0, -90.0, 135.0, -135.0)
-    approach_holds: bool = True
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
     openings_: deque = field(default_factory=deque, init=False)
@@ -107,12 +105,11 @@ class SequencePlanner:
         return self.speed * np.array([math.cos(angle), math.sin(angle)])
 
     def _families(self, pos: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """Fixed candidates (F, K, 2): go, hold, wait k segments then go, go k segments then hold (where
-        ``approach_holds``), go at angles off the bearing, and go round: head for a point half the distance
-        out from the target at ``detour_angles`` off the side the attacker is on, for the segments whose end
-        is nearest its arrival there, then for the target from where that leg ends (both at
-        :data:`TOP_SPEED`), so that a way in from another side of the swarm is a starting point of the
-        search, not only of its noise."""
+        """Fixed candidates (F, K, 2): go, hold, wait k segments then go, go at angles off the bearing, and
+        go round: head for a point half the distance out from the target at ``detour_angles`` off the side
+        the attacker is on, for the segments whose end is nearest its arrival there, then for the target
+        from where that leg ends (both at :data:`TOP_SPEED`), so that a way in from another side of the
+        swarm is a starting point of the search, not only of its noise."""
         k = len(self.durations)
         to_target = target - pos
         bearing = math.atan2(to_target[1], to_target[0])
@@ -122,8 +119,6 @@ class SequencePlanner:
             plan = np.tile(go, (k, 1))
             plan[:wait] = 0.0
             plans.append(plan)
-            if self.approach_holds:
-                plans.append(np.where(np.arange(k)[:, None] < wait, go, 0.0))
         for off in (30, -30, 60, -60, 90, -90, 180):
             plans.append(np.tile(self._heading(bearing + math.radians(off)), (k, 1)))
         radius = 0.5 * float(np.linalg.norm(to_target))
