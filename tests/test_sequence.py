@@ -120,37 +120,32 @@ def test_the_defender_error_reads_as_the_per_axis_sigma_of_a_gaussian_error():
     assert per_axis_sigma(np.array([error]))[0] == pytest.approx(3.0, rel=0.03)
 
 
-def _pass_through_the_swarm(seed: int) -> tuple[np.ndarray, ...]:
-    """One pass of the attacker through 80 defenders of hard (capture radius 0): the state it starts from,
-    the attacker's start and accelerations, the true defenders of each tick and its path."""
-    scenario = replace(load_scenario("hard"), capture_radius=0.0)
-    start = reset(scenario, 80, np.random.default_rng(seed), 0.0)
-    for _ in range(600):
-        start = step(start, np.zeros(2), scenario, 10**9)
-    attacker_pos, attacker_vel = start.defender_pos.mean(axis=0) + [90.0, 0.0], np.array([-1.0, 0.0])
-    accels = np.tile([[-0.1, 0.03]], (60, 1, 1))  # through the swarm
-    world, truth, path = replace(start, attacker_pos=attacker_pos, attacker_vel=attacker_vel), [], []
-    for t in range(60):
-        world = step(world, accels[t, 0], scenario, 10**9)
-        truth.append(world.defender_pos)
-        path.append(world.attacker_pos)
-    assert world.outcome is None
-    return scenario, start, attacker_pos, attacker_vel, accels, np.array(truth), np.array(path)
-
-
 def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better():
     """Defenders see the attacker on its own path: the real swarm's reaction, in px after k ticks, for the
-    defenders that come within r_c of the attacker, on a DSS estimate 1 % off the truth; the median over six
-    passes of the error ratio (aware / blind). No capture ends a pass (capture radius 0), and one pass is not
-    the measure: which defender comes within a few px of the attacker is chaotic, it depends on the last bit
-    of the floating point, which differs between CPUs (one pass's ratio at 40 ticks is 0.72 on one CPU and
-    0.92 on another)."""
+    defenders that come within r_c of the attacker, on a DSS estimate 1 % off the truth, over six passes
+    through the swarm: on every pass the error is lower with the attacker seen at 10 and 20 ticks, and the
+    median ratio (aware / blind) is below 0.9 at 10, 20, 40 and 60 ticks. No capture ends a pass (capture
+    radius 0). One pass is not the measure: which defender comes within a few px of the attacker is chaotic,
+    it depends on the last bit of the floating point, which differs between CPUs (the pass of seed 1, once
+    the whole test, has a ratio of 0.92 at 40 ticks on an AMD EPYC and passed below 0.9 elsewhere)."""
+    scenario = replace(load_scenario("hard"), capture_radius=0.0)
+    learned = scenario.boids.with_values(separation_radius=30.3).as_array()
+    accels = np.tile([[-0.1, 0.03]], (60, 1, 1))  # through the swarm
     ratios = []
     for seed in range(6):
-        scenario, start, attacker_pos, attacker_vel, accels, truth, path = _pass_through_the_swarm(seed)
+        start = reset(scenario, 80, np.random.default_rng(seed), 0.0)
+        for _ in range(600):
+            start = step(start, np.zeros(2), scenario, 10**9)
+        attacker_pos, attacker_vel = start.defender_pos.mean(axis=0) + [90.0, 0.0], np.array([-1.0, 0.0])
+        world, truth, path = replace(start, attacker_pos=attacker_pos, attacker_vel=attacker_vel), [], []
+        for t in range(60):
+            world = step(world, accels[t, 0], scenario, 10**9)
+            truth.append(world.defender_pos)
+            path.append(world.attacker_pos)
+        truth, path = np.array(truth), np.array(path)
+        assert world.outcome is None
         near = (np.linalg.norm(truth - path[:, None], axis=2) < 70.0).any(axis=0)
         assert near.sum() >= 10
-        learned = scenario.boids.with_values(separation_radius=30.3).as_array()
         args = (start.defender_pos, start.defender_vel, start.waypoint_index, scenario.waypoint_array)
         aware = interaction_forecast(*args, learned, attacker_pos, attacker_vel, accels)[:, 0]
         blind = simulate_swarm(*args, learned, 60)[:, 0]
@@ -161,6 +156,7 @@ def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better(
                 for k in (10, 20, 40, 60)
             ]
         )
+        assert max(ratios[-1][:2]) < 1.0, (seed, ratios[-1])
         # with the true parameters it is the world itself
         exact = interaction_forecast(*args, scenario.boids.as_array(), attacker_pos, attacker_vel, accels)
         np.testing.assert_allclose(exact[:, 0], truth, atol=1e-9)
