@@ -11,8 +11,8 @@ import pytest
 from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma
 from attacker_planner.clearance import clearance, swarm_grids
 from attacker_planner.montecarlo import MonteCarloPlanner
-from attacker_planner.plan_cost import DefenderHazard, expected_captures, time_to_go
-from attacker_planner.sequence import SequencePlanner
+from attacker_planner.plan_cost import DefenderHazard, departure, expected_captures, time_to_go
+from attacker_planner.sequence import Candidate, SequencePlanner
 from attacker_planner.sequence_models import (
     BASE_SIGMA,
     ConstantVelocity,
@@ -85,6 +85,25 @@ def test_a_short_close_pass_counts_at_least_as_its_likeliest_tick():
     hazard[30:, 2] = 5.0  # after the target: not counted
     got = expected_captures(hazard, np.array([39, 39, 20]), 1.0, encounter_ticks=10.0)
     np.testing.assert_allclose(got, [2.0, 0.4, 0.0])
+
+
+def test_holding_first_does_not_make_the_same_dash_cheaper():
+    start = TARGET + [200.0, 0.0]
+    dash = start - np.arange(100)[:, None] * [2.0, 0.0]  # closes in from its first tick
+    paths = np.zeros((150, 3, 2))
+    paths[:100, 0], paths[100:, 0] = dash, dash[-1]
+    paths[:50, 1], paths[50:, 1] = start, dash[:100]  # holds 50 ticks, then the same dash
+    paths[:, 2] = start + np.arange(150)[:, None] * [1.0, 0.0]  # goes away: never departs
+    np.testing.assert_array_equal(departure(paths, TARGET, 200.0, 5.0), [3, 53, 150])
+    hazard = np.zeros((150, 2))
+    hazard[60:70, 0] = hazard[110:120, 1] = 1.0  # the dash meets the swarm 60 ticks after it sets off
+    reach = np.array([149, 149])
+    plain = expected_captures(hazard, reach, 0.99, 10.0)
+    assert plain[1] < 0.7 * plain[0]  # counted from the first tick, waiting made the dash 40 % cheaper
+    start_ticks = departure(paths[:, :2], TARGET, 200.0, 5.0)
+    counted = expected_captures(hazard, reach, 0.99, 10.0, start_ticks)
+    assert counted[1] == pytest.approx(counted[0])
+    np.testing.assert_allclose(expected_captures(hazard, reach, 0.99, 10.0, np.zeros(2, int)), plain)
 
 
 def test_audit_measures_the_error_by_lag_and_interpolates_a_growing_margin():
@@ -271,12 +290,11 @@ def test_no_re_scoring_is_begun_that_would_end_past_the_budget():
     planner = SequencePlanner(np.random.default_rng(0), budget_s=0.012)
     planner.rescore_s_ = 0.004
     horizon = planner.horizon
-    pool = [
-        (100.0 + i, np.zeros((8, 2)), np.zeros((horizon, 2)), np.zeros((horizon, 2)), 50, 0.0, True) for i in range(3)
-    ]
+    path = np.zeros((horizon, 2))
+    pool = [Candidate(100.0 + i, np.zeros((8, 2)), path, path, 50, 0.0, 0, True) for i in range(3)]
     chosen, rescored = planner._rescore(pool, Hazard(), lambda: now[0], 0.0)
     assert rescored == 2 and now[0] == pytest.approx(0.010)
-    assert chosen[0] == pytest.approx(100.0) and chosen[6]
+    assert chosen.cost == pytest.approx(100.0) and chosen.near
 
 
 def test_a_late_has_forecast_is_shifted_and_counted_not_replaced():

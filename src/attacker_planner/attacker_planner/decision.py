@@ -20,6 +20,7 @@ from attacker_planner.naive import flee_accel, naive_accel
 from attacker_planner.patrol_flow import PatrolFlow
 from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.sequence_models import (
+    DEPARTURE_PX,
     RISK_DISCOUNT,
     ConstantVelocity,
     DSSSequence,
@@ -80,6 +81,7 @@ class Decider:
             failure_cost=p["failure_cost"],
             encounter_ticks=p["encounter_ticks"],
             discount=RISK_DISCOUNT[self.kind],
+            departure_px=DEPARTURE_PX[self.kind],
         )
         if self.kind == "dss":
             return DSSSequence(planner, p["interaction"], p["interaction_ticks"], p["reanchor_ticks"])

@@ -75,14 +75,43 @@ def time_to_go(paths: np.ndarray, target: np.ndarray, reach_radius: float) -> tu
     return _time_to_go(paths, float(target[0]), float(target[1]), float(reach_radius), TOP_SPEED)
 
 
+@nb.njit(cache=True)
+def _departure(paths, tx, ty, within):
+    ticks, count = paths.shape[0], paths.shape[1]
+    out = np.full(count, ticks, np.int64)
+    if within <= 0.0:
+        return out
+    w2 = within * within
+    for r in range(count):
+        for t in range(ticks):
+            dx, dy = paths[t, r, 0] - tx, paths[t, r, 1] - ty
+            if dx * dx + dy * dy < w2:
+                out[r] = t
+                break
+    return out
+
+
+def departure(paths: np.ndarray, target: np.ndarray, distance: float, margin: float) -> np.ndarray:
+    """Per rollout of ``paths`` (H, V, 2), the first tick at which it is more than ``margin`` px nearer the
+    target than ``distance`` (the attacker's distance now): where its approach starts; H if it never does."""
+    return _departure(paths, float(target[0]), float(target[1]), float(distance - margin))
+
+
 def expected_captures(
-    hazard: np.ndarray, reach: np.ndarray, discount: float, encounter_ticks: float = 1.0
+    hazard: np.ndarray,
+    reach: np.ndarray,
+    discount: float,
+    encounter_ticks: float = 1.0,
+    start: np.ndarray | None = None,
 ) -> np.ndarray:
-    """E = max(Σ_{t <= reach} γ^t·λ_t / τ, max_{t <= reach} γ^t·λ_t) per rollout; hazard λ (H, V), τ
+    """E = max(Σ_{t <= reach} γ^s·λ_t / τ, max_{t <= reach} γ^s·λ_t) per rollout; hazard λ (H, V), τ
     ``encounter_ticks``. The chance of being caught on the way is at least that of its likeliest tick, so a
-    pass shorter than τ ticks counts as a whole encounter, not as a fraction of one."""
+    pass shorter than τ ticks counts as a whole encounter, not as a fraction of one. s is the lookahead t,
+    or with ``start`` (V,) the ticks of approach before t, max(t - start, 0): a risk counts less for each
+    tick the plan closes in before it, not for the ticks it holds first (:func:`departure`)."""
     ticks = np.arange(hazard.shape[0])[:, None]
-    weights = np.where(ticks <= reach[None, :], discount ** ticks.astype(np.float64), 0.0)
+    lag = ticks if start is None else np.maximum(ticks - start[None, :], 0)
+    weights = np.where(ticks <= reach[None, :], discount ** lag.astype(np.float64), 0.0)
     weighted = hazard * weights
     return np.maximum(np.sum(weighted, axis=0) / encounter_ticks, weighted.max(axis=0, initial=0.0))
 

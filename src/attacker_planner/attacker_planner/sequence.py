@@ -10,8 +10,10 @@ loiter point. Each cycle is an anytime cross-entropy search:
    full speed at ±30°, ±60°, ±90° off the target bearing and away from it, and going round to the target
    from another side (``detour_angles``);
 2. every round scores its candidates (:mod:`attacker_planner.plan_cost`: time to target plus the price of the
-   expected captures, one near pass of ``encounter_ticks`` ticks counting as one encounter), refits a
-   Gaussian to the best ``elite`` and samples the next round from it;
+   expected captures, one near pass of ``encounter_ticks`` ticks counting as one encounter, the risk
+   discounted by ``discount`` per tick of lookahead, or with ``departure_px`` per tick of approach: from the
+   first tick the plan is that many px nearer the target, so that holding first does not make a dash's
+   risk cheaper), refits a Gaussian to the best ``elite`` and samples the next round from it;
 3. rounds stop at ``budget_s`` on the injected clock (or ``max_rounds``); the best plan so far is always there;
    a plan that does not reach the target within the horizon still has to get there later: once the openings
    (plans that reach the target) of at least ``patience_ticks``/2 have been seen, it also costs what waiting
@@ -33,13 +35,29 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
-from attacker_planner.plan_cost import TOP_SPEED, expected_captures, time_to_go
+from attacker_planner.plan_cost import TOP_SPEED, departure, expected_captures, time_to_go
 from attacker_planner.tracking import segment_ends, track_commands
 
 Hazard = Callable[[np.ndarray], np.ndarray]
+
+
+class Candidate(NamedTuple):
+    """One scored plan of the search's pool: its cost, segment commands, path and accelerations, reach tick,
+    expected captures, departure tick (:func:`~attacker_planner.plan_cost.departure`, 0 without
+    ``departure_px``) and whether it comes near the swarm (to be re-scored)."""
+
+    cost: float
+    commands: np.ndarray
+    path: np.ndarray
+    accels: np.ndarray
+    reach: int
+    captures: float
+    start: int
+    near: bool
 
 
 @dataclass(frozen=True)
@@ -80,6 +98,7 @@ class SequencePlanner:
     risk_slope: float = 0.05
     encounter_ticks: float = 10.0
     detour_angles: tuple[float, ...] = (45.0, -45.0, 90.0, -90.0, 135.0, -135.0)
+    departure_px: float | None = None
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
     openings_: deque = field(default_factory=deque, init=False)
@@ -175,9 +194,13 @@ class SequencePlanner:
         paths, accels = track_commands(pos, vel, commands, self.ends_, self.drive_speed, self.max_accel)
         ticks, reach = time_to_go(paths, target, reach_radius)
         h = hazard(paths)
-        captures = expected_captures(h, reach, self.discount, self.encounter_ticks)
+        start = None
+        if self.departure_px is not None:
+            start = departure(paths, target, float(np.linalg.norm(target - pos)), self.departure_px)
+        captures = expected_captures(h, reach, self.discount, self.encounter_ticks, start)
         waits = reach >= paths.shape[0]  # not there yet: the usual price of waiting
-        return ticks + self.risk_cost(captures) + np.where(waits, later, 0.0), paths, accels, reach, captures
+        cost = ticks + self.risk_cost(captures) + np.where(waits, later, 0.0)
+        return cost, paths, accels, reach, captures, np.zeros(len(cost), np.int64) if start is None else start
 
     def risk_cost(self, captures: np.ndarray | float) -> np.ndarray | float:
         """Ticks that E expected captures cost: failure_cost·P(caught), plus a small share per capture so
@@ -207,7 +230,7 @@ class SequencePlanner:
         warm = self._warm(tick)
         mean = warm if warm is not None else fixed[0]
         std = np.full_like(mean, self.init_std)
-        pool: list[tuple] = []
+        pool: list[Candidate] = []
         rounds = 0
         later = self.later(tick)
         opening = math.inf
@@ -216,30 +239,33 @@ class SequencePlanner:
             drawn = self._clip(mean + std * noise)
             seeds = [mean[None]] if rounds else [fixed, *(() if warm is None else (warm[None],))]
             if pool:
-                seeds.append(pool[0][1][None])
+                seeds.append(pool[0].commands[None])
             commands = np.ascontiguousarray(np.concatenate([*seeds, drawn]))
-            cost, paths, accels, reach, captures = self._score(commands, pos, vel, target, reach_radius, hazard, later)
+            cost, paths, accels, reach, captures, start = self._score(
+                commands, pos, vel, target, reach_radius, hazard, later
+            )
             reaching = reach < self.horizon
             if reaching.any():
                 excess = float(cost[reaching].min()) - float(np.linalg.norm(to_target)) / TOP_SPEED
                 opening = min(opening, excess)
             near = hazard.interacting() if hasattr(hazard, "interacting") else np.zeros(len(cost), bool)
             for i in np.argsort(cost)[: self.elite]:
-                pool.append((cost[i], commands[i], paths[:, i], accels[:, i], reach[i], captures[i], near[i]))
-            pool.sort(key=lambda item: item[0])
+                row = (cost[i], commands[i], paths[:, i], accels[:, i], reach[i], captures[i], start[i], near[i])
+                pool.append(Candidate(*row))
+            pool.sort(key=lambda item: item.cost)
             del pool[2 * self.elite :]
             rounds += 1
-            elite = np.array([item[1] for item in pool[: self.elite]])
+            elite = np.array([item.commands for item in pool[: self.elite]])
             mean = elite.mean(axis=0)
             std = np.maximum(elite.std(axis=0), self.min_std)
             # leave room for re-scoring the best near candidate on the interaction-aware forecast
-            reserve = self.rescore_s_ if any(item[6] for item in pool) else 0.0
+            reserve = self.rescore_s_ if any(item.near for item in pool) else 0.0
             if rounds >= self.max_rounds or (clock is not None and clock() - started + reserve >= self.budget_s):
                 break
         chosen, rescored = self._rescore(pool, hazard, clock, started)
         if math.isfinite(opening):
             self.openings_.append((tick, opening))
-        cost_, commands, path, accels, reach, captures, _ = chosen
+        cost_, commands, path, accels, reach, captures, _, _ = chosen
         per_tick = np.repeat(commands, self.durations, axis=0)
         self.best_, self.best_tick_ = per_tick, tick
         c = hazard.last_clearance_ if getattr(hazard, "last_clearance_", None) is not None else None
@@ -258,24 +284,25 @@ class SequencePlanner:
 
     def _rescore(self, pool, hazard, clock, started):
         """Re-score the best near candidates on the interaction-aware forecast, best first, within the budget."""
-        if not hasattr(hazard, "rescore") or not any(item[6] for item in pool):
+        if not hasattr(hazard, "rescore") or not any(item.near for item in pool):
             return pool[0], 0
         checked, rescored = [], 0
         for item in pool:
-            if not item[6]:
+            if not item.near:
                 checked.append(item)
                 continue
             if rescored and clock is not None and clock() - started + self.rescore_s_ > self.budget_s:
                 continue  # another one would end past the budget
             t0 = clock() if clock is not None else 0.0
-            h, _ = hazard.rescore(item[2][:, None], item[3][:, None], int(item[4]) + 1)  # ticks it counts
+            h, _ = hazard.rescore(item.path[:, None], item.accels[:, None], int(item.reach) + 1)  # ticks it counts
             if clock is not None:
                 self.rescore_s_ += 0.2 * (clock() - t0 - self.rescore_s_)
-            captures = expected_captures(h, np.array([item[4]]), self.discount, self.encounter_ticks)[0]
-            ticks = item[0] - self.risk_cost(item[5])  # its time to go, with the ticks of waiting if it waits
-            checked.append((ticks + self.risk_cost(captures), *item[1:5], captures, True))
+            start = None if self.departure_px is None else np.array([item.start])
+            captures = expected_captures(h, np.array([item.reach]), self.discount, self.encounter_ticks, start)[0]
+            ticks = item.cost - self.risk_cost(item.captures)  # its time to go, with the ticks of waiting if it waits
+            checked.append(item._replace(cost=ticks + self.risk_cost(captures), captures=captures))
             rescored += 1
-        return min(checked, key=lambda item: item[0]), rescored
+        return min(checked, key=lambda item: item.cost), rescored
 
     def _clearance_of(self, path, reach, hazard) -> float:
         """The chosen path's smallest clearance to the model's swarm before it reaches the target (px)."""

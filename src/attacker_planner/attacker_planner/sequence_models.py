@@ -64,6 +64,17 @@ tick; with γ = 0.99 instead of 0.995 it waited less and was caught no more ofte
 HAS prices the dash far lower already (predicted 0.20, caught 0.85); 0.99 made it slower (medium/240)."""
 
 
+DEPARTURE_PX = {"dss": 5.0, "has": None}
+"""Where γ's lookahead starts, by model (:attr:`~attacker_planner.sequence.SequencePlanner.departure_px`):
+with a number, at the plan's departure, the first tick it is that many px nearer the target than the
+attacker is now, so that a risk counts less for each tick of approach before it, not for the ticks the plan
+holds first; None: at the plan's first tick. Counted from the first tick, "wait, then go" priced its dash
+γ^wait cheaper than "go now" did the same dash: DSS kept choosing to go later and, as the later came,
+chose to wait again (offline, medium/120, seed 24: it took up a plan that reached the target 113 times, at
+150-380 px out, and got there after 159.5 s; seeds 20-27 took 51.1-77.2 s with the departure, median 54.6,
+and 63.3-119.0 s without, median 76.8; docs/results). HAS's campaign ran with None; not measured with one."""
+
+
 def interaction_forecast(
     defender_pos: np.ndarray,
     defender_vel: np.ndarray,
