@@ -194,13 +194,14 @@ class SequencePlanner:
         paths, accels = track_commands(pos, vel, commands, self.ends_, self.drive_speed, self.max_accel)
         ticks, reach = time_to_go(paths, target, reach_radius)
         h = hazard(paths)
-        start = None
-        if self.departure_px is not None:
+        if self.departure_px is None:
+            start = np.zeros(len(reach), np.int64)  # γ's lookahead from the first tick
+        else:
             start = departure(paths, target, float(np.linalg.norm(target - pos)), self.departure_px)
         captures = expected_captures(h, reach, self.discount, self.encounter_ticks, start)
         waits = reach >= paths.shape[0]  # not there yet: the usual price of waiting
         cost = ticks + self.risk_cost(captures) + np.where(waits, later, 0.0)
-        return cost, paths, accels, reach, captures, np.zeros(len(cost), np.int64) if start is None else start
+        return cost, paths, accels, reach, captures, start
 
     def risk_cost(self, captures: np.ndarray | float) -> np.ndarray | float:
         """Ticks that E expected captures cost: failure_cost·P(caught), plus a small share per capture so
@@ -297,7 +298,7 @@ class SequencePlanner:
             h, _ = hazard.rescore(item.path[:, None], item.accels[:, None], int(item.reach) + 1)  # ticks it counts
             if clock is not None:
                 self.rescore_s_ += 0.2 * (clock() - t0 - self.rescore_s_)
-            start = None if self.departure_px is None else np.array([item.start])
+            start = np.array([item.start])
             captures = expected_captures(h, np.array([item.reach]), self.discount, self.encounter_ticks, start)[0]
             ticks = item.cost - self.risk_cost(item.captures)  # its time to go, with the ticks of waiting if it waits
             checked.append(item._replace(cost=ticks + self.risk_cost(captures), captures=captures))
