@@ -64,9 +64,24 @@ def test_clearance_is_the_capped_distance_to_the_nearest_defender_of_each_tick()
     defenders[7] = rng.uniform(0.0, 4000.0, (50, 2))  # a spread-out tick: coarser cells
     defenders[3] = rng.normal(200.0, 12.0, (50, 2))  # a dense swarm: the ring search stops early
     paths = rng.uniform(-50.0, 450.0, (30, 64, 2))
-    got = clearance(paths, swarm_grids(defenders, 60.0), 60.0)
+    got = clearance(paths, swarm_grids(defenders, 60.0))
     brute = np.linalg.norm(paths[:, :, None] - defenders[:, None], axis=3).min(axis=2)
     np.testing.assert_allclose(got, np.minimum(brute, 60.0))
+    caps = np.linspace(20.0, 300.0, len(defenders))  # a cap per tick
+    got = clearance(paths, swarm_grids(defenders, caps))
+    np.testing.assert_allclose(got, np.minimum(brute, caps[:, None]))
+
+
+def test_a_wide_forecast_error_still_prices_staying_near_the_swarm_above_fleeing_it():
+    # σ 100 px: a plan 90 px from the forecast swarm and one 400 px from it differ in risk (an 80 px cap
+    # read both at 80 px and priced them alike)
+    swarm = np.zeros((40, 1, 2))
+    hazard = DefenderHazard(swarm, np.full(40, 100.0), 6.0)
+    paths = np.zeros((40, 2, 2))
+    paths[:, 0, 0], paths[:, 1, 0] = 90.0, 400.0
+    near, far = hazard(paths).sum(axis=0)
+    assert near > 3.0 * far > 0.0
+    assert hazard.last_clearance_[:, 1].min() == pytest.approx(400.0)
 
 
 def test_time_to_go_counts_the_reach_tick_or_the_distance_left():

@@ -2,8 +2,9 @@
 cost; beyond the paper, whose rollouts only know "collided" or not, section 3.3).
 
 DSS: the distance from each rollout position to the nearest simulated defender of that tick, capped at
-``cap`` (nothing farther matters). The defenders of every forecast tick are binned once per cycle into a
-grid of cells no smaller than ``cap`` (:class:`SwarmGrids`), so a query looks at 3x3 cells, however many
+that tick's ``cap`` (nothing farther matters; the caller sets it per tick, as far out as its hazard can
+still tell distances apart). The defenders of every forecast tick are binned once per cycle into a grid of
+cells no smaller than the tick's cap (:class:`SwarmGrids`), so a query looks at 3x3 cells, however many
 rollouts and search rounds ask.
 
 HAS: the ellipse gives the swarm's spread, not its members (paper 3.1), so the clearance is replaced by the
@@ -23,9 +24,11 @@ from swarm_sim.kernels import sort_into_cells
 
 
 class SwarmGrids(NamedTuple):
-    """Per-tick grids of forecast defenders: tick t's cell k holds ``order[t, starts[offsets[t] + k] ...]``."""
+    """Per-tick grids of forecast defenders: tick t's cell k holds ``order[t, starts[offsets[t] + k] ...]``;
+    ``cap[t]``: the farthest clearance tick t reports."""
 
     defenders: np.ndarray
+    cap: np.ndarray
     order: np.ndarray
     starts: np.ndarray
     offsets: np.ndarray
@@ -41,13 +44,13 @@ def _build(defenders, cap):
     offsets = np.zeros(ticks + 1, np.int64)
     origin = np.zeros((ticks, 2))
     shape = np.ones((ticks, 2), np.int64)
-    cell = np.full(ticks, cap)
+    cell = cap.copy()
     budget = 4 * n + 1024
     for t in range(ticks):
         if n:
             x0, x1 = defenders[t, :, 0].min(), defenders[t, :, 0].max()
             y0, y1 = defenders[t, :, 1].min(), defenders[t, :, 1].max()
-            size = cap
+            size = cap[t]
             while ((x1 - x0) / size + 1.0) * ((y1 - y0) / size + 1.0) > budget:
                 size *= 2.0  # a spread-out swarm: fewer, larger cells (a query still sees everything in reach)
             origin[t, 0], origin[t, 1], cell[t] = x0, y0, size
@@ -74,10 +77,12 @@ def _build(defenders, cap):
     return order, starts, offsets, origin, shape, cell
 
 
-def swarm_grids(defenders: np.ndarray, cap: float) -> SwarmGrids:
-    """Grids of the forecast ``defenders`` (H, N, 2) with cells of at least ``cap`` px."""
+def swarm_grids(defenders: np.ndarray, cap: float | np.ndarray) -> SwarmGrids:
+    """Grids of the forecast ``defenders`` (H, N, 2) whose clearance is capped at ``cap`` px (one for every
+    tick, or (H,) per tick), with cells of at least the cap."""
     defenders = np.ascontiguousarray(defenders, dtype=np.float64)
-    return SwarmGrids(defenders, *_build(defenders, float(cap)))
+    caps = np.array(np.broadcast_to(np.asarray(cap, dtype=np.float64), defenders.shape[:1]))
+    return SwarmGrids(defenders, caps, *_build(defenders, caps))
 
 
 @nb.njit(cache=True, inline="always")
@@ -95,7 +100,9 @@ def _clearance(paths, defenders, order, starts, offsets, origin, shape, cell, ca
     """The point's own cell first, then only the neighbouring cells that can hold a nearer defender than the
     nearest so far (the rectangle of the cell is nearer than it): the same minimum as scanning all nine."""
     ticks, count = paths.shape[0], paths.shape[1]
-    out = np.full((ticks, count), cap)
+    out = np.empty((ticks, count))
+    for t in range(ticks):
+        out[t] = cap[t]
     if defenders.shape[1] == 0:
         return out
     for t in range(ticks):
@@ -107,7 +114,7 @@ def _clearance(paths, defenders, order, starts, offsets, origin, shape, cell, ca
             ci, ri = math.floor((px - x0) / size), math.floor((py - y0) / size)
             if ci < -1 or ri < -1 or ci > cols or ri > rows:
                 continue
-            best = cap * cap
+            best = cap[t] * cap[t]
             if 0 <= ci < cols and 0 <= ri < rows:
                 best = _nearest_in_cell(px, py, defenders, order, starts, t, base + ri * cols + ci, best)
             for rr in range(max(ri - 1, 0), min(ri + 2, rows)):
@@ -122,9 +129,9 @@ def _clearance(paths, defenders, order, starts, offsets, origin, shape, cell, ca
     return out
 
 
-def clearance(paths: np.ndarray, grids: SwarmGrids, cap: float) -> np.ndarray:
+def clearance(paths: np.ndarray, grids: SwarmGrids) -> np.ndarray:
     """(H', V) distance from each rollout position to the nearest forecast defender of that tick, at most
-    ``cap`` (the cap the grids were built with); paths (H', V, 2) with H' <= the grids' ticks."""
+    that tick's cap (the grids'); paths (H', V, 2) with H' <= the grids' ticks."""
     ticks = paths.shape[0]
     return _clearance(
         paths,
@@ -135,7 +142,7 @@ def clearance(paths: np.ndarray, grids: SwarmGrids, cap: float) -> np.ndarray:
         grids.origin[:ticks],
         grids.shape[:ticks],
         grids.cell[:ticks],
-        float(cap),
+        grids.cap[:ticks],
     )
 
 

@@ -15,7 +15,8 @@ chance of being caught on the way is at least that of being caught at any one ti
 clearance of 5.1 px with r = 6 and σ = 1 px are P(caught) 0.40 by the sum alone, 0.82 with the floor). The
 per-tick intensity comes from the model:
 
-- DSS (:class:`DefenderHazard`): clearance c_t to the nearest forecast defender; with σ_t the forecast's
+- DSS (:class:`DefenderHazard`): clearance c_t to the nearest forecast defender (read out to
+  r + :data:`CLEARANCE_TAIL`·σ_t, at least 80 px, beyond which λ_t is nil); with σ_t the forecast's
   measured error at that lookahead (its 90th-percentile distance as it is, a wider σ than HAS's per-axis
   reading of the same measure; DSS's campaign was run with it) and the true clearance taken as
   N(c_t, σ_t²), the chance that it is above the capture radius r is Φ((c_t - r)/σ_t), so
@@ -45,6 +46,14 @@ from attacker_planner.clearance import clearance, ellipse_encounters, swarm_grid
 
 TOP_SPEED = 2.2
 """px per tick of an attacker at full speed (two moves of limit(v, 1) + 0.1 per tick)."""
+
+CLEARANCE_TAIL = 5.0
+"""σ beyond the capture radius out to which DSS reads a clearance: there λ = -log Φ(5) = 2.9e-7 per tick, so
+the cap changes no price. A fixed 80 px cap did where σ is large: on a random swarm at 240 defenders the
+forecast's error 4 s ahead was about 100 px, every plan's far ticks were read at 80 px whether it stayed
+near the swarm or fled it, all were priced alike (P(caught) 0.31), and the attacker crept towards the
+target with the swarm coming until no way out was left (offline, random-14, captured 4 of 4 seeds; with
+the tail 1 of 4; docs/generalization.md). On the built-ins σ stays below 15 px, where 80 px holds."""
 
 
 def clearance_hazard(c: np.ndarray, capture_radius: float, sigma: np.ndarray) -> np.ndarray:
@@ -120,9 +129,11 @@ def expected_captures(
 class DefenderHazard:
     """DSS: hazard from the clearance to the forecast defenders (H, N, 2) of ticks 1..H.
 
-    ``interaction(accels)`` (optional) re-simulates the swarm with the attacker applying ``accels`` (T, k, 2)
-    and returns the defenders (T, k, N, 2); rollouts that pass within ``interaction_radius`` px of the
-    forecast swarm in its first T ticks are then re-scored on it (:meth:`interacting`, :meth:`rescore`).
+    The clearance of tick t is read out to ``cap`` px, or r + :data:`CLEARANCE_TAIL`·σ_t where that is
+    farther (``caps_``). ``interaction(accels)`` (optional) re-simulates the swarm with the attacker
+    applying ``accels`` (T, k, 2) and returns the defenders (T, k, N, 2); rollouts that pass within
+    ``interaction_radius`` px of the forecast swarm in its first T ticks are then re-scored on it
+    (:meth:`interacting`, :meth:`rescore`).
     """
 
     forecast: np.ndarray
@@ -132,14 +143,17 @@ class DefenderHazard:
     interaction: Callable[[np.ndarray], np.ndarray] | None = None
     interaction_ticks: int = 90
     interaction_radius: float = 70.0
+    caps_: np.ndarray = field(init=False, repr=False)
     grids_: object = field(init=False, repr=False)
     last_clearance_: np.ndarray | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
-        self.grids_ = swarm_grids(self.forecast, self.cap)
+        sigma = np.asarray(self.sigma, dtype=np.float64)[: len(self.forecast)]
+        self.caps_ = np.maximum(self.cap, self.capture_radius + CLEARANCE_TAIL * sigma)
+        self.grids_ = swarm_grids(self.forecast, self.caps_)
 
     def __call__(self, paths: np.ndarray) -> np.ndarray:
-        self.last_clearance_ = clearance(paths, self.grids_, self.cap)
+        self.last_clearance_ = clearance(paths, self.grids_)
         return clearance_hazard(self.last_clearance_, self.capture_radius, self.sigma)
 
     def interacting(self) -> np.ndarray:
@@ -152,12 +166,12 @@ class DefenderHazard:
     def rescore(self, paths: np.ndarray, accels: np.ndarray, until: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(hazard (H, k), clearance (H, k)) of k rollouts whose first ticks use the interaction-aware swarm:
         its first ``interaction_ticks``, or ``until`` where fewer count (a rollout's ticks up to its arrival)."""
-        base = clearance(paths, self.grids_, self.cap)
+        base = clearance(paths, self.grids_)
         ticks = min(self.interaction_ticks, paths.shape[0], paths.shape[0] if until is None else max(until, 1))
         swarm = self.interaction(np.ascontiguousarray(accels[:ticks]))
         for i in range(paths.shape[1]):
-            own = swarm_grids(swarm[:, i], self.cap)
-            base[:ticks, i] = clearance(paths[:ticks, i : i + 1], own, self.cap)[:, 0]
+            own = swarm_grids(swarm[:, i], self.caps_[:ticks])
+            base[:ticks, i] = clearance(paths[:ticks, i : i + 1], own)[:, 0]
         return clearance_hazard(base, self.capture_radius, self.sigma), base
 
 
@@ -194,7 +208,7 @@ class EllipseHazard:
         )
         near = min(len(self.reflex), len(paths))
         if near:
-            c = clearance(paths[:near], self.grids_, self.cap)
+            c = clearance(paths[:near], self.grids_)
             seen = 1.0 - np.arange(near)[:, None] / len(self.reflex)
             reflex = clearance_hazard(c, self.capture_radius, self.reflex_sigma)
             hazard[:near] = seen * reflex + (1.0 - seen) * hazard[:near]
