@@ -9,6 +9,10 @@ the medians over the random scenarios next to those over the built-ins.
 
     python benchmarks/generalization.py [--scenarios 20] [--seed 0] [--defenders 120] [--jobs 1]
         [--planners has_cem dss1_cem naive_flee] [--time-limit-s 300] [--builtins medium hard] [--json FILE]
+        [--episode-seed 0]
+
+``--episode-seed``: the seed of every episode (the swarm's spawn and the planner's draws), so that the same
+swarms can be played again on other seeds.
 """
 
 from __future__ import annotations
@@ -47,11 +51,12 @@ COLUMNS = (
 )
 
 
-def play(job: tuple[str, int | None, int, str, float]) -> dict[str, Any]:
-    """One offline episode: (built-in name or None, random seed, defenders, planner, time limit)."""
-    name, seed, defenders, planner, limit = job
+def play(job: tuple[str, int | None, int, str, float, int]) -> dict[str, Any]:
+    """One offline episode: (built-in name or None, random scenario's seed, defenders, planner, time limit,
+    episode seed)."""
+    name, seed, defenders, planner, limit, episode_seed = job
     scenario = load_scenario(name) if name is not None else random_scenario(seed)
-    row = OfflineEpisode(scenario, defenders, planner, seed=0, time_limit_s=limit).run()
+    row = OfflineEpisode(scenario, defenders, planner, seed=episode_seed, time_limit_s=limit).run()
     row["success"] = float(row["outcome"] == "reached")
     row["builtin"] = name is not None
     return row
@@ -104,14 +109,20 @@ def main() -> None:
     parser.add_argument("--time-limit-s", type=float, default=300.0)
     parser.add_argument("--jobs", type=int, default=1, help="episodes at once (each uses one core)")
     parser.add_argument("--json", type=Path, help="also write every row to this file")
+    parser.add_argument("--episode-seed", type=int, default=0, help="seed of every episode (0)")
     args = parser.parse_args()
     scenarios = [(None, args.seed + i) for i in range(args.scenarios)] + [(b, None) for b in args.builtins]
-    jobs = [(name, seed, args.defenders, p, args.time_limit_s) for name, seed in scenarios for p in args.planners]
+    jobs = [
+        (name, seed, args.defenders, p, args.time_limit_s, args.episode_seed)
+        for name, seed in scenarios
+        for p in args.planners
+    ]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(play, jobs))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
-    print(table(rows, f"offline episodes, {args.defenders} defenders, time limit {args.time_limit_s:g} s"))
+    limit = f"time limit {args.time_limit_s:g} s"
+    print(table(rows, f"offline episodes, {args.defenders} defenders, {limit}, episode seed {args.episode_seed}"))
     print()
     print(table(medians(rows), "medians: random scenarios against the built-ins"))
 
