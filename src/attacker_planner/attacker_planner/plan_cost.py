@@ -53,8 +53,8 @@ the cap changes no price. A fixed 80 px cap did where σ is large: on a random s
 forecast's error 4 s ahead was about 100 px, every plan's far ticks were read at 80 px whether it stayed
 near the swarm or fled it, all were priced alike (P(caught) 0.31), and the attacker crept towards the
 target with the swarm coming until no way out was left (offline, random-14, captured 4 of 4 seeds; with
-the tail 1 of 4; docs/generalization.md). The cap stays 80 px while σ <= 14.8 px: on hard/240 in every
-offline cycle, on medium in few (docs/results)."""
+the tail 1 of 4; docs/generalization.md). The cap stays 80 px while σ <= 14.8 px: in every plan cycle of
+two offline hard/240 episodes, in 7-39 % of those of four on medium (docs/results)."""
 
 
 def clearance_hazard(c: np.ndarray, capture_radius: float, sigma: np.ndarray) -> np.ndarray:
