@@ -292,24 +292,45 @@ def test_the_search_is_anytime_and_warm_started():
     np.testing.assert_allclose(planner._warm(3)[0], plan.commands[3])
 
 
+def _timed_hazard(now: list[float], per_tick_s: float, simulated: list[int]) -> DefenderHazard:
+    """A DSS hazard whose interaction-aware simulation advances the clock ``now`` by ``per_tick_s`` a tick."""
+    horizon = SequencePlanner(np.random.default_rng(0)).horizon
+    forecast = np.full((horizon, 1, 2), 1000.0)
+
+    def interaction(accels: np.ndarray) -> np.ndarray:
+        now[0] += per_tick_s * len(accels)
+        simulated.append(len(accels))
+        return np.full((len(accels), accels.shape[1], 1, 2), 1000.0)
+
+    return DefenderHazard(forecast, np.ones(horizon), 6.0, interaction=interaction)
+
+
 def test_no_re_scoring_is_begun_that_would_end_past_the_budget():
-    """The first near candidate is always re-scored; another only if the re-scoring's measured duration still
-    ends within the budget (5 ms each here, budget 12 ms: two, ending at 10 ms, where a third would end at 15)."""
-    now = [0.0]
-
-    class Hazard:
-        def rescore(self, paths, accels, until):
-            now[0] += 0.005
-            return np.zeros((len(paths), 1)), np.full((len(paths), 1), 80.0)
-
+    """The first near candidate is always re-scored; another only if all its ticks still fit the budget at the
+    measured cost per tick (50 ticks of 0.1 ms each here, budget 12 ms: two, ending at 10 ms, where a third
+    would end at 15)."""
+    now, simulated = [0.0], []
     planner = SequencePlanner(np.random.default_rng(0), budget_s=0.012)
-    planner.rescore_s_ = 0.004
-    horizon = planner.horizon
-    path = np.zeros((horizon, 2))
-    pool = [Candidate(100.0 + i, np.zeros((8, 2)), path, path, 50, 0.0, 0, True) for i in range(3)]
-    chosen, rescored = planner._rescore(pool, Hazard(), lambda: now[0], 0.0)
-    assert rescored == 2 and now[0] == pytest.approx(0.010)
+    planner.rescore_tick_s_ = 0.0001
+    path = np.zeros((planner.horizon, 2))
+    pool = [Candidate(100.0 + i, np.zeros((8, 2)), path, path, 49, 0.0, 0, True) for i in range(3)]
+    chosen, rescored = planner._rescore(pool, _timed_hazard(now, 0.0001, simulated), lambda: now[0], 0.0)
+    assert rescored == 2 and simulated == [50, 50] and now[0] == pytest.approx(0.010)
     assert chosen.cost == pytest.approx(100.0) and chosen.near
+
+
+def test_the_first_re_scoring_simulates_only_the_ticks_the_budget_still_affords():
+    """9 ms of the 12 ms budget spent, 0.1 ms a tick: 30 of the 90 ticks wanted; past the budget, the floor
+    ``min_rescore_ticks``. The measured cost per tick is learned from each re-scoring."""
+    for spent, ticks in ((0.009, 30), (0.0115, 20), (0.0, 90)):
+        now, simulated = [spent], []
+        planner = SequencePlanner(np.random.default_rng(0), budget_s=0.012, min_rescore_ticks=20)
+        planner.rescore_tick_s_ = 0.0001
+        path = np.zeros((planner.horizon, 2))
+        pool = [Candidate(100.0, np.zeros((8, 2)), path, path, planner.horizon, 0.0, 0, True)]
+        planner._rescore(pool, _timed_hazard(now, 0.0002, simulated), lambda now=now: now[0], 0.0)
+        assert simulated == [ticks]
+        assert planner.rescore_tick_s_ == pytest.approx(0.00012)  # 0.1 ms moved a fifth of the way to 0.2 ms
 
 
 def test_a_late_has_forecast_is_shifted_and_counted_not_replaced():

@@ -164,16 +164,25 @@ class DefenderHazard:
         early = self.last_clearance_[: self.interaction_ticks]
         return early.min(axis=0) < self.interaction_radius
 
-    def rescore(self, paths: np.ndarray, accels: np.ndarray, until: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(hazard (H, k), clearance (H, k)) of k rollouts whose first ticks use the interaction-aware swarm:
-        its first ``interaction_ticks``, or ``until`` where fewer count (a rollout's ticks up to its arrival)."""
+    def rescore_ticks(self, ticks: int, until: int | None = None) -> int:
+        """How many first ticks of a rollout of ``ticks`` the interaction-aware swarm replaces: at most
+        ``interaction_ticks``, and ``until`` where fewer count (a rollout's ticks up to its arrival)."""
+        return max(1, min(self.interaction_ticks, ticks, ticks if until is None else until))
+
+    def rescore(
+        self, paths: np.ndarray, accels: np.ndarray, until: int | None = None, most: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """(hazard (H, k), clearance (H, k), ticks) of k rollouts whose first ``ticks`` use the
+        interaction-aware swarm (:meth:`rescore_ticks`, and at most ``most``: what the cycle's budget still
+        affords); the ticks after those keep the shared forecast's clearance."""
         base = clearance(paths, self.grids_)
-        ticks = min(self.interaction_ticks, paths.shape[0], paths.shape[0] if until is None else max(until, 1))
+        ticks = self.rescore_ticks(paths.shape[0], until)
+        ticks = ticks if most is None else max(1, min(ticks, most))
         swarm = self.interaction(np.ascontiguousarray(accels[:ticks]))
         for i in range(paths.shape[1]):
             own = swarm_grids(swarm[:, i], self.caps_[:ticks])
             base[:ticks, i] = clearance(paths[:ticks, i : i + 1], own)[:, 0]
-        return clearance_hazard(base, self.capture_radius, self.sigma), base
+        return clearance_hazard(base, self.capture_radius, self.sigma), base, ticks
 
 
 def extrapolate(defender_pos: np.ndarray, defender_vel: np.ndarray, ticks: int) -> np.ndarray:

@@ -22,8 +22,10 @@ loiter point. Each cycle is an anytime cross-entropy search:
    θ, priced as the ticks waited plus the opening's own cost beyond the optimistic time to go), so the
    attacker waits for a gap that is worth its wait, not for one that never comes (both models);
 4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
-   swarm are re-scored on a swarm that sees the attacker on their own path, best first (the first always,
-   another only if its measured duration ends within the budget); near candidates that were not re-scored
+   swarm are re-scored on a swarm that sees the attacker on their own path, best first: the first always,
+   over as many of its ticks as the budget still affords at the measured cost per simulated tick (at least
+   ``min_rescore_ticks``), so that the cycle ends within its budget and the command reaches the simulator
+   before its next tick; another only if all of its ticks fit. Near candidates that were not re-scored
    cannot be chosen while a checked one exists.
 
 Deterministic for a seeded generator and a fixed number of rounds; no clock is read unless one is given.
@@ -99,10 +101,11 @@ class SequencePlanner:
     encounter_ticks: float = 10.0
     detour_angles: tuple[float, ...] = (45.0, -45.0, 90.0, -90.0, 135.0, -135.0)
     departure_px: float | None = None
+    min_rescore_ticks: int = 30
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
     openings_: deque = field(default_factory=deque, init=False)
-    rescore_s_: float = field(default=0.0, init=False)
+    rescore_tick_s_: float = field(default=0.0, init=False)
 
     def __post_init__(self) -> None:
         self.ends_ = segment_ends(self.durations)
@@ -260,7 +263,8 @@ class SequencePlanner:
             mean = elite.mean(axis=0)
             std = np.maximum(elite.std(axis=0), self.min_std)
             # leave room for re-scoring the best near candidate on the interaction-aware forecast
-            reserve = self.rescore_s_ if any(item.near for item in pool) else 0.0
+            any_near = any(item.near for item in pool)  # only a hazard that re-scores marks candidates near
+            reserve = self.rescore_tick_s_ * hazard.interaction_ticks if any_near else 0.0
             if rounds >= self.max_rounds or (clock is not None and clock() - started + reserve >= self.budget_s):
                 break
         chosen, rescored = self._rescore(pool, hazard, clock, started)
@@ -284,7 +288,8 @@ class SequencePlanner:
         )
 
     def _rescore(self, pool, hazard, clock, started):
-        """Re-score the best near candidates on the interaction-aware forecast, best first, within the budget."""
+        """Re-score the best near candidates on the interaction-aware forecast, best first, within the budget
+        (the module docstring, item 4)."""
         if not hasattr(hazard, "rescore") or not any(item.near for item in pool):
             return pool[0], 0
         checked, rescored = [], 0
@@ -292,12 +297,18 @@ class SequencePlanner:
             if not item.near:
                 checked.append(item)
                 continue
-            if rescored and clock is not None and clock() - started + self.rescore_s_ > self.budget_s:
+            until = int(item.reach) + 1  # the ticks it counts
+            left = None  # ticks of re-simulation the budget still affords
+            if clock is not None and self.rescore_tick_s_ > 0.0:
+                left = (self.budget_s - (clock() - started)) / self.rescore_tick_s_
+            if rescored and left is not None and left < hazard.rescore_ticks(len(item.path), until):
                 continue  # another one would end past the budget
+            most = None if left is None else max(self.min_rescore_ticks, int(left))
             t0 = clock() if clock is not None else 0.0
-            h, _ = hazard.rescore(item.path[:, None], item.accels[:, None], int(item.reach) + 1)  # ticks it counts
+            h, _, ticks = hazard.rescore(item.path[:, None], item.accels[:, None], until, most)
             if clock is not None:
-                self.rescore_s_ += 0.2 * (clock() - t0 - self.rescore_s_)
+                per_tick = (clock() - t0) / ticks
+                self.rescore_tick_s_ += 0.2 * (per_tick - self.rescore_tick_s_) if self.rescore_tick_s_ else per_tick
             start = np.array([item.start])
             captures = expected_captures(h, np.array([item.reach]), self.discount, self.encounter_ticks, start)[0]
             ticks = item.cost - self.risk_cost(item.captures)  # its time to go, with the ticks of waiting if it waits
