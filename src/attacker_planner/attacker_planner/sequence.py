@@ -305,9 +305,9 @@ class SequencePlanner:
                 continue  # another one would end past the budget
             most = None if left is None else max(self.min_rescore_ticks, int(left))
             t0 = clock() if clock is not None else 0.0
-            h, _, ticks = hazard.rescore(item.path[:, None], item.accels[:, None], until, most)
+            h, _, simulated = hazard.rescore(item.path[:, None], item.accels[:, None], until, most)
             if clock is not None:
-                per_tick = (clock() - t0) / ticks
+                per_tick = (clock() - t0) / simulated
                 self.rescore_tick_s_ += 0.2 * (per_tick - self.rescore_tick_s_) if self.rescore_tick_s_ else per_tick
             start = np.array([item.start])
             captures = expected_captures(h, np.array([item.reach]), self.discount, self.encounter_ticks, start)[0]
