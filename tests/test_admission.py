@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from attacker_planner.model_outputs import estimate_of, forecast_of
+from swarm_models.outputs import estimate_of, forecast_of
 from swarm_msgs_py.convert import (
     STAMP_LIMIT_NS,
     EllipseSeries,

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from attacker_planner.decision import Decider
 from attacker_planner.patrol_flow import PatrolFlow, accelerate
-from attacker_planner.planner_node import DEFAULTS as PLANNER_DEFAULTS
+from attacker_planner.planner_node import defaults as planner_defaults
+from attacker_planner.registry import planner
 from attacker_planner.sequence_models import ConstantVelocity
 from swarm_infiltration.member_error import attacker_pull, member_errors
 from swarm_msgs_py.convert import WorldArrays
@@ -122,12 +122,10 @@ def test_a_swarm_too_large_to_keep_a_window_of_stays_at_constant_velocity():
 
 
 def test_the_planner_parameter_reflex_forecast_picks_the_member_forecast():
-    p = dict(PLANNER_DEFAULTS)
-    p.update(planner="has", search="cem")
-    members = Decider(p).sequence.members
-    assert isinstance(members, PatrolFlow) and members.ticks == p["reflex_ticks"] == 40
-    p["reflex_forecast"] = "constant_velocity"
-    assert isinstance(Decider(p).sequence.members, ConstantVelocity)
+    has_cem = planner("has_cem")
+    members = has_cem.build({}).sequence.members
+    assert isinstance(members, PatrolFlow) and members.ticks == planner_defaults()["reflex_ticks"] == 40
+    assert isinstance(has_cem.build({"reflex_forecast": "constant_velocity"}).sequence.members, ConstantVelocity)
 
 
 def test_the_attacker_pull_is_what_the_members_forecast_leaves_out():

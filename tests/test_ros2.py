@@ -180,7 +180,7 @@ def test_an_rclpy_node_subscribes_to_every_topic_of_the_graph(workspace, node_en
     nodes = [
         start(["swarm-model", "--ros-args", "-p", "model:=has", *common], node_env),
         start(["swarm-model", "--ros-args", "-r", "__node:=dss_model", "-p", "model:=dss1", *common], node_env),
-        start(["swarm-planner", "--ros-args", "-p", "planner:=has", "-p", "search:=cem"], node_env),
+        start(["swarm-planner", "--ros-args", "-p", "planner:=has_cem"], node_env),
     ]
     env = dict(workspace, ROS_DOMAIN_ID=str(domain_id))
     topics = json.dumps({t.name: t.type for t in TOPICS})
@@ -209,7 +209,7 @@ def test_ros2_param_lists_gets_describes_dumps_and_sets_on_every_node(workspace,
     nodes = [
         start(["swarm-sim", "--ros-args", "-p", "defenders:=12", "-p", "time_limit_s:=600.0"], node_env),
         start(["swarm-model", "--ros-args", "-p", "model:=has"], node_env),
-        start(["swarm-planner", "--ros-args", "-p", "planner:=dss", "-p", "search:=cem"], node_env),
+        start(["swarm-planner", "--ros-args", "-p", "planner:=dss1_cem"], node_env),
     ]
 
     def param(*args: str) -> str:  # ros2 param set reports a refusal on stderr, with status 0

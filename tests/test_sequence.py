@@ -81,7 +81,7 @@ def test_a_wide_forecast_error_still_prices_staying_near_the_swarm_above_fleeing
     paths[:, 0, 0], paths[:, 1, 0] = 90.0, 400.0
     near, far = hazard(paths).sum(axis=0)
     assert near > 3.0 * far > 0.0
-    assert hazard.last_clearance_[:, 1].min() == pytest.approx(400.0)
+    assert hazard.clearance(paths)[:, 1].min() == pytest.approx(400.0)
 
 
 def test_time_to_go_counts_the_reach_tick_or_the_distance_left():
@@ -221,7 +221,7 @@ def _gap_episode(search: str, seed: int, start: int) -> Outcome | None:
     while world.outcome is None and world.tick < end:
         if search == "cem":
             sequence.observe(world.tick, world.defender_pos, world.defender_vel)
-            plan = sequence.plan(arrays(world, scenario), params, waypoints, world.waypoint_index, None)
+            plan = sequence.plan(arrays(world, scenario), _estimate(scenario, waypoints, world.waypoint_index), None)
             action = plan.action
         else:
             swarm = forecast.positions(
@@ -284,7 +284,7 @@ def test_the_search_is_anytime_and_warm_started():
     sequence = DSSSequence(planner)
     clock_values = iter(np.arange(0.0, 10.0, 0.01))  # 10 ms per reading: the budget allows a few rounds
     plan = sequence.plan(
-        arrays(world, scenario), scenario.boids.as_array(), scenario.waypoint_array, 0, lambda: next(clock_values)
+        arrays(world, scenario), _estimate(scenario, scenario.waypoint_array, 0), lambda: next(clock_values)
     )
     assert 1 <= plan.rounds <= 6 and plan.candidates > planner.samples
     assert np.linalg.norm(plan.action) <= 0.1 + 1e-12
@@ -342,8 +342,8 @@ def test_a_late_has_forecast_is_shifted_and_counted_not_replaced():
     sequence = HASSequence(SequencePlanner(np.random.default_rng(0), max_rounds=2), c_prime=20.0)
     ellipses = sequence.ellipses(500, 300, forecast)
     assert ellipses[0, 1] == forecast[200, 1] and ellipses[-1, 1] == forecast[439, 1]
-    sequence.plan(arrays(world, scenario), 300, forecast, 120, None)
-    sequence.plan(arrays(replace(world, tick=501), scenario), 450, forecast, 120, None)
+    sequence.plan(arrays(world, scenario), {"tick": 300, "forecast": forecast}, None)
+    sequence.plan(arrays(replace(world, tick=501), scenario), {"tick": 450, "forecast": forecast}, None)
     assert sequence.stale_ == 1
 
 
@@ -364,7 +364,9 @@ def test_has_plans_steer_around_the_members_forecast_they_are_given():
     for name, given in (("constant velocity", None), ("given", members)):
         planner = SequencePlanner(np.random.default_rng(0), max_rounds=8, budget_s=1.0)
         kwargs = {} if given is None else {"members": given}  # the default: constant velocity
-        plan = HASSequence(planner, c_prime=20.0, reflex_ticks=60, **kwargs).plan(world, 900, ellipses, 120, None)
+        plan = HASSequence(planner, c_prime=20.0, reflex_ticks=60, **kwargs).plan(
+            world, {"tick": 900, "forecast": ellipses}, None
+        )
         assert plan.ticks_to_target is not None
         paths[name] = plan.path[:60]
     assert calls == [60]
@@ -400,7 +402,7 @@ def test_has_prices_its_members_forecast_with_the_measured_error_per_axis(monkey
             tick, 0, truth, np.zeros_like(truth), np.array([650.0, 500.0]), np.zeros(2), TARGET, 10.0, 6.0
         )
         sequence.observe(tick, truth, np.zeros_like(truth))
-        sequence.plan(world, tick, ellipses, 120, None)
+        sequence.plan(world, {"tick": tick, "forecast": ellipses}, None)
     assert sequence.reflex_audit.error_[20] == pytest.approx(2.146 * 2.0, rel=0.1)
     assert hazards[-1].reflex_sigma[19] == pytest.approx(BASE_SIGMA + 2.0, rel=0.1)
 
@@ -434,3 +436,8 @@ def test_a_capture_trace_shows_what_the_forecast_saw():
     row = trace_capture(worlds, [estimate], [], (15,))["leads"][0]
     assert row["aware_clearance_px"] == pytest.approx(result["captor_distance_px"], abs=1e-6)
     assert row["aware_error_of_captor_px"] < 1e-6
+
+
+def _estimate(scenario, waypoints, current):
+    """A DSS estimate of the true swarm, as the planner reads one."""
+    return {"tick": 0, "params": scenario.boids, "waypoints": waypoints, "current": current}

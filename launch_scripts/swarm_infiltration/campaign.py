@@ -17,17 +17,31 @@ import numpy as np
 from scipy import stats
 from statsmodels.stats.proportion import proportion_confint
 
-from attacker_planner.episode_graph import MONTE_CARLO, PAPER_MONTE_CARLO, PLANNERS
+from attacker_planner.registry import PlannerSpec, planners
+from attacker_planner.registry import planner as planner_spec
 from swarm_infiltration.sweep import COLUMNS, LEARNED, RESULTS_FILE
 
 LEVEL = 0.99
 """Confidence level of every interval, and 1 - ρ of every test (paper 4.2: ρ = 0.01)."""
 RHO = 1.0 - LEVEL
-TEXT = {"key", "scenario", "planner", "outcome", "learning_curve", "host", "version", "finished_at"}
+TEXT = {
+    "key",
+    "scenario",
+    "planner",
+    "series",
+    "params",
+    "outcome",
+    "learning_curve",
+    "host",
+    "version",
+    "commit",
+    "finished_at",
+}
 NUMERIC = set(COLUMNS) - TEXT
 BUILT_IN = ("easy", "medium", "hard")
-PAPER_TIME_S = {planner: "≈ 60" for planner in PAPER_MONTE_CARLO}
-"""Paper 4.2.2 (figure 5's text): HAS, DSS-1 and DSS-3 reach the target in about 60 s in every scenario."""
+PAPER_TIME_S = "≈ 60"
+"""Paper 4.2.2 (figure 5's text): HAS, DSS-1 and DSS-3 (the planners registered as ``paper``) reach the target
+in about 60 s in every scenario."""
 PAPER_HARD_60 = {"success": "≤ 75 %", "time": "≈ 55"}
 """Paper 4.2.3: in hard with 60 defenders "our algorithms obtain up to 75 % success rate, and reach the target
 in around 55 s"."""
@@ -70,12 +84,18 @@ def success_interval(successes: int, n: int) -> tuple[float, float]:
 
 @dataclass
 class Config:
-    """The episodes of one (scenario, defenders, planner) configuration."""
+    """The episodes of one (scenario, defenders, series) configuration: a series is a planner with its
+    non-default parameters (:func:`swarm_infiltration.sweep.series_name`)."""
 
     scenario: str
     defenders: int
     planner: str
     rows: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def spec(self) -> PlannerSpec:
+        """The registered planner of this series."""
+        return planner_spec(self.rows[0]["planner"])
 
     @property
     def n(self) -> int:
@@ -98,12 +118,21 @@ def group(rows: list[dict[str, Any]]) -> dict[tuple[str, int, str], Config]:
     """Configurations keyed by (scenario, defenders, planner): by difficulty, defenders, then planner."""
     out: dict[tuple[str, int, str], Config] = {}
     for row in rows:
-        key = (row["scenario"], int(row["defenders"]), row["planner"])
+        key = (row["scenario"], int(row["defenders"]), row.get("series") or row["planner"])
         out.setdefault(key, Config(*key)).rows.append(row)
-    order = {p: i for i, p in enumerate(PLANNERS)}
-    return dict(
-        sorted(out.items(), key=lambda item: (scenario_order(item[0][0]), item[0][1], order.get(item[0][2], 99)))
-    )
+    order = {p: i for i, p in enumerate(planners())}
+
+    def rank(item: tuple[tuple[str, int, str], Config]) -> tuple:
+        (scenario, defenders, series), cfg = item
+        return (scenario_order(scenario), defenders, order.get(cfg.rows[0]["planner"], len(order)), series)
+
+    return dict(sorted(out.items(), key=rank))
+
+
+def baseline_of(configs: dict[tuple[str, int, str], Config], scenario: str, defenders: int) -> Config | None:
+    """The cell's episodes of the registry's baseline planner (the one the others are tested against)."""
+    base = next((name for name, spec in planners().items() if spec.baseline), None)
+    return configs.get((scenario, defenders, base)) if base is not None else None
 
 
 def fisher_p(ours: Config, naive: Config) -> float:
@@ -148,13 +177,14 @@ def markdown_table(configs: dict[tuple[str, int, str], Config]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for (scenario, defenders, planner), cfg in configs.items():
-        naive = configs.get((scenario, defenders, "naive"))
+        naive = baseline_of(configs, scenario, defenders)
         low, high = success_interval(cfg.successes, cfg.n)
-        vs_naive = planner != "naive" and naive is not None
+        vs_naive = naive is not None and naive is not cfg
         times = cfg.values("time_to_target_s")
-        hard_60 = (scenario, defenders) == ("hard", 60) and planner in PAPER_MONTE_CARLO
+        paper = cfg.spec.paper and planner == cfg.spec.name  # the paper's planner with its own settings
+        hard_60 = (scenario, defenders) == ("hard", 60) and paper
         paper_success = PAPER_HARD_60["success"] if hard_60 else ""
-        paper_time = PAPER_TIME_S.get(planner, "")
+        paper_time = PAPER_TIME_S if paper else ""
         if hard_60:
             paper_time = PAPER_HARD_60["time"]
         naive_times = naive.values("time_to_target_s") if vs_naive else []
@@ -175,10 +205,6 @@ def markdown_table(configs: dict[tuple[str, int, str], Config]) -> str:
     return "\n".join(lines)
 
 
-PAIRED_BASELINES = ("dss1", "naive_flee")
-"""What the sequence search is compared with on the same seeds: the paper's DSS-1 and the original code's naive."""
-
-
 def paired(ours: Config, other: Config) -> tuple[Config, Config]:
     """The two configurations restricted to the seeds both ran (the attacker's start is paired by seed)."""
     seeds = {r["seed"] for r in ours.rows} & {r["seed"] for r in other.rows}
@@ -189,19 +215,21 @@ def paired(ours: Config, other: Config) -> tuple[Config, Config]:
 
 
 def sequence_table(configs: dict[tuple[str, int, str], Config]) -> str:
-    """The sequence search (``*_cem``) against DSS-1 and naive_flee on the same seeds (Fisher's exact test)."""
+    """Each planner registered with ``compared_with`` (the sequence search: DSS-1 and naive_flee) against
+    those planners on the same seeds (Fisher's exact test)."""
+    compared = tuple(dict.fromkeys(name for cfg in configs.values() for name in cfg.spec.compared_with))
     lines = [
         "| scenario | defenders | planner | success | median time to target s | "
-        + " | ".join(f"vs {b}: success, p" for b in PAIRED_BASELINES)
+        + " | ".join(f"vs {b}: success, p" for b in compared)
         + " |",
-        "|---|---|---|---|---|" + "---|" * len(PAIRED_BASELINES),
+        "|---|---|---|---|---|" + "---|" * len(compared),
     ]
     for (scenario, defenders, planner), cfg in configs.items():
-        if not planner.endswith("_cem"):
+        if not cfg.spec.compared_with:
             continue
         times = cfg.values("time_to_target_s")
         cells = []
-        for name in PAIRED_BASELINES:
+        for name in compared:
             other = configs.get((scenario, defenders, name))
             if other is None:
                 cells.append("–")
@@ -226,7 +254,7 @@ def model_table(configs: dict[tuple[str, int, str], Config]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for (scenario, defenders, planner), cfg in configs.items():
-        if planner not in MONTE_CARLO:
+        if not cfg.spec.learns:
             continue
         cover = [
             _fmt(mean_interval(cfg.values(c))[0], 2)
@@ -244,7 +272,11 @@ def model_table(configs: dict[tuple[str, int, str], Config]) -> str:
 
 def learning_curves(rows: list[dict[str, Any]], planner: str, name: str, step_s: float = 1.0) -> tuple:
     """Median and quartiles over episodes of a parameter's normalised squared error, per second of learning."""
-    curves = [r["learning_curve"][name] for r in rows if r["planner"] == planner and name in r["learning_curve"]]
+    curves = [
+        r["learning_curve"][name]
+        for r in rows
+        if (r.get("series") or r["planner"]) == planner and name in r["learning_curve"]
+    ]
     if not curves:
         return np.array([]), np.array([]), np.array([]), np.array([]), 0
     end = max(c[-1][0] for c in curves)

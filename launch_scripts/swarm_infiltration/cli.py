@@ -24,7 +24,7 @@ import sys
 from importlib import import_module
 from pathlib import Path
 
-from attacker_planner.episode_graph import DEFAULT_PLANNER, PLANNERS
+from attacker_planner.registry import DEFAULT_PLANNER, planners
 from swarm_infiltration import rl_agents, scenarios
 from swarm_sim.scenario import ScenarioError, load_scenario
 
@@ -68,6 +68,18 @@ def _assignment(text: str) -> str:
     return text
 
 
+def _param_arguments(cmd: argparse.ArgumentParser, what: str = "") -> None:
+    for node in ("sim", "model", "planner"):
+        cmd.add_argument(
+            f"--{node}-param",
+            action="append",
+            default=[],
+            type=_assignment,
+            metavar="NAME:=VALUE",
+            help=f"extra parameter for the {node} node{what} (repeatable)",
+        )
+
+
 def _live_arguments(cmd: argparse.ArgumentParser) -> None:
     cmd.add_argument("--live", action="store_true", help="serve a live view to Foxglove (ws://HOST:PORT)")
     cmd.add_argument("--live-host", default="127.0.0.1", help="address of the live view (127.0.0.1)")
@@ -102,7 +114,7 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--defenders", type=_positive(int), default=60, help="number of defenders (60)")
     run.add_argument(
         "--planner",
-        choices=PLANNERS,
+        choices=tuple(planners()),
         default=DEFAULT_PLANNER,
         help=f"attacker, *_cem: sequence search ({DEFAULT_PLANNER})",
     )
@@ -118,15 +130,7 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="restart a model or planner that crashes (at most 5 times each; the summary counts the restarts)",
     )
-    for node in ("sim", "model", "planner"):
-        run.add_argument(
-            f"--{node}-param",
-            action="append",
-            default=[],
-            type=_assignment,
-            metavar="NAME:=VALUE",
-            help=f"extra parameter for the {node} node (repeatable)",
-        )
+    _param_arguments(run)
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object (no status line)")
     _live_arguments(run)
     replay = sub.add_parser("replay", help="republish a recording with its original timing")
@@ -147,7 +151,7 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", type=Path, required=True, help="results folder (resumed when it exists)")
     sweep.add_argument("--scenarios", nargs="+", default=["medium", "hard"], metavar="SCENARIO")
     sweep.add_argument("--defenders", nargs="+", type=_positive(int), default=[60, 120, 240], metavar="N")
-    sweep.add_argument("--planners", nargs="+", choices=PLANNERS, default=list(PLANNERS), metavar="PLANNER")
+    sweep.add_argument("--planners", nargs="+", choices=tuple(planners()), default=list(planners()), metavar="PLANNER")
     sweep.add_argument("--repeats", type=_positive(int), default=30, help="episodes per configuration (30)")
     sweep.add_argument("--seed", type=_positive(int), default=0, help="seed of the first repeat (0)")
     sweep.add_argument("--rate-hz", type=_positive(float), default=60.0, help="simulator ticks per second (60)")
@@ -156,6 +160,7 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument("--ray-address", metavar="ADDR", help="run the episodes as tasks on this Ray cluster")
     sweep.add_argument("--cpus-per-episode", type=_positive(float), default=1.0, help="Ray CPUs per task (1)")
     sweep.add_argument("--keep-recordings", action="store_true", help="keep each MCAP under DIR/recordings")
+    _param_arguments(sweep, " of every episode; recorded in each row and part of its series")
     plot = sub.add_parser("plot", help="figures 5-9 and the results table of a sweep folder")
     plot.add_argument("folder", type=Path)
     scenarios.add_parser(sub)
@@ -246,6 +251,12 @@ def sweep_command(args: argparse.Namespace) -> int:
             return 2
     from swarm_infiltration import sweep as sweeping
 
+    params = {"sim": args.sim_param, "model": args.model_param, "planner": args.planner_param}
+    try:
+        sweeping.check_params(params)
+    except ValueError as exc:
+        print(f"swarm-infiltration sweep: error: {exc}", file=sys.stderr)
+        return 2
     specs = sweeping.plan_episodes(
         args.scenarios,
         args.defenders,
@@ -254,6 +265,9 @@ def sweep_command(args: argparse.Namespace) -> int:
         args.seed,
         rate_hz=args.rate_hz,
         time_limit_s=args.time_limit_s,
+        sim_params=tuple(args.sim_param),
+        model_params=tuple(args.model_param),
+        planner_params=tuple(args.planner_param),
     )
     received: list[int] = []
 

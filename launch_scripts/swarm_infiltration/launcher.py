@@ -32,7 +32,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from attacker_planner.episode_graph import DEFAULT_PLANNER, MONTE_CARLO, OBSERVE_TICKS, START_TIMEOUT_S, node_parameters
+from attacker_planner.episode_graph import START_TIMEOUT_S, node_parameters, observe_ticks
+from attacker_planner.registry import DEFAULT_PLANNER
 from swarm_infiltration.progress import PHASES, Progress
 from swarm_msgs_py import __version__
 from swarm_msgs_py.convert import EpisodeStatus, WorldState
@@ -276,7 +277,7 @@ class Episode:
             monitor.create_subscription(WorldState, "/swarm/state", progress.state, QOS_BEST_EFFORT_LATEST, raw=True)
         previous = {sig: signal.signal(sig, self._interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
         started = time.monotonic()
-        wall_limit = START_TIMEOUT_S + cfg.time_limit_s * 60.0 / cfg.rate_hz * 1.5 + 30.0
+        wall_limit = START_TIMEOUT_S + cfg.time_limit_s * TICKS_PER_SECOND / cfg.rate_hz * 1.5 + 30.0
         try:
             self._start(observers=int(progress.enabled))
             while True:
@@ -334,11 +335,11 @@ class Episode:
             except (KeyError, ValueError):  # absent, or not a number (a peer can publish any diagnostics)
                 return None
 
-        observe = OBSERVE_TICKS if cfg.planner in MONTE_CARLO else 0
+        observe = observe_ticks(cfg.planner)
         return {
             "outcome": final.outcome,
             "time_to_target_s": final.elapsed_s if final.outcome == "reached" else None,
-            "time_after_learning_s": (final.tick - observe) / 60.0 if final.outcome == "reached" else None,
+            "time_after_learning_s": (final.tick - observe) / TICKS_PER_SECOND if final.outcome == "reached" else None,
             "ticks": final.tick,
             "planner": cfg.planner,
             "scenario": cfg.scenario,

@@ -20,9 +20,9 @@ import numpy as np
 from foxglove import Channel, Schema
 from foxglove.channels import SceneUpdateChannel
 
-from attacker_planner.model_outputs import estimate_of
 from swarm_infiltration.progress import PHASES
 from swarm_infiltration.scene import SceneInputs, scene_update
+from swarm_models.outputs import estimate_of
 from swarm_msgs_py.convert import MalformedMessageError, unpack_ellipse_forecast, unpack_world_state
 from swarm_msgs_py.definitions import schema_text
 from swarm_msgs_py.diagnostics import OK, DiagnosticArray, diagnostic_array

@@ -4,10 +4,10 @@ that the swarm moves on while they think, as it does in a real-time episode (pap
 not wait).
 
 The timeline per tick: the world steps with the command in force; the model and the decider observe the new
-state; the model works through the tick, update after update from the newest state (HAS:
-:meth:`EllipseForecaster.update`, DSS: :meth:`DSSModel.iterate`), each output reaching the planner when its
+state; the model works through the tick, update after update from the newest state
+(:meth:`swarm_models.registry.SwarmModel.update`), each output reaching the planner when its
 compute time has passed, as the same message the model node publishes; a planner that is free decides from
-the newest state and model output (:class:`attacker_planner.decision.Decider`), and its command is in force
+the newest state and model output (a planner of :mod:`attacker_planner.registry`), and its command is in force
 from the first step that starts after its compute time (within one tick: the next step, as the simulator
 node applies the newest command at each tick). The model and the planner each have a core of their own
 here; in a real-time episode on two shared cores they also wait for each other and for the simulator, so
@@ -27,17 +27,18 @@ import numba
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from attacker_planner.decision import Decider
-from attacker_planner.episode_graph import MONTE_CARLO, OBSERVE_TICKS, SEQUENCE, model_of
-from attacker_planner.model_outputs import estimate_of, forecast_of
-from attacker_planner.planner_node import DEFAULTS as PLANNER_DEFAULTS
-from swarm_infiltration.recording import LEAD_TICKS, dss_errors, has_coverage
-from swarm_models.dss import DSSModel
-from swarm_models.has.forecast import EllipseForecaster
-from swarm_models.model_node import dss_message, has_message
-from swarm_msgs_py.convert import WorldArrays, unpack_ellipse_forecast
+from attacker_planner.episode_graph import episode_settings
+from attacker_planner.planner_node import defaults as planner_defaults
+from attacker_planner.registry import planner as planner_spec
+from swarm_msgs_py.convert import WorldArrays
 from swarm_sim.scenario import TICKS_PER_SECOND, Scenario, tick_stamp_ns
 from swarm_sim.world import World, reset, simulate_swarm, step
+
+OFFLINE_MODEL_PARAMS = {"budget_ms": 0.0}
+"""Model settings the offline loop changes: HAS's updates unbounded, each sample in order (its forecasts are
+then a function of the samples alone), since the loop charges every update its compute time anyway."""
+TRUTH_EVERY = 10
+"""Ticks between the true defender positions kept for the model's quality (HAS samples its series as often)."""
 
 
 def measured(seconds: float) -> float:
@@ -75,12 +76,14 @@ class ExactMembers:
 
 @dataclass
 class OfflineEpisode:
-    """One episode of ``planner`` (a name of :data:`attacker_planner.episode_graph.PLANNERS`) on ``scenario``.
+    """One episode of ``planner`` (a name of :mod:`attacker_planner.registry`) on ``scenario``, with
+    ``planner_params`` and ``model_params`` (name -> value) over the nodes' defaults.
 
-    ``exact_members`` (a what-if for research, HAS's sequence search only): the seen defenders' forecast
-    over the planner's reflex ticks is the true defender-only simulation from the true state
-    (:class:`ExactMembers`) instead of the one the ``reflex_forecast`` parameter names; it measures what
-    HAS's plans lack, not what an attacker can know (``benchmarks/has_members.py``, docs/results).
+    ``exact_members`` (a what-if for research, planners that take a members forecast only: HAS's sequence
+    search): the seen defenders' forecast over the planner's reflex ticks is the true defender-only
+    simulation from the true state (:class:`ExactMembers`) instead of the one the ``reflex_forecast``
+    parameter names; it measures what HAS's plans lack, not what an attacker can know
+    (``benchmarks/has_members.py``, docs/results).
     """
 
     scenario: Scenario
@@ -89,28 +92,24 @@ class OfflineEpisode:
     seed: int = 0
     time_limit_s: float = 300.0
     charge: Callable[[float], float] = measured
-    has_budget_ms: float = 0.0
     planner_params: dict[str, Any] = field(default_factory=dict)
-    learning_s: float = 60.0
+    model_params: dict[str, Any] = field(default_factory=dict)
     clock: Callable[[], float] = time.perf_counter
     exact_members: bool = False
 
     def __post_init__(self) -> None:
-        learns = self.planner in MONTE_CARLO
-        self.scenario = replace(self.scenario, max_accel=0.1 if learns else 0.5)
-        self.observe_ticks = OBSERVE_TICKS if learns else 0
-        p = dict(PLANNER_DEFAULTS)
-        p.update(planner="dss" if self.planner.startswith("dss") else model_of(self.planner), seed=self.seed)
-        if learns:
-            p["search"] = "cem" if self.planner in SEQUENCE else "paper"
-        p.update(self.planner_params)
-        self.decider = Decider(p, ExactMembers(self) if self.exact_members else None)
+        spec = planner_spec(self.planner)
+        settings = episode_settings(self.planner)
+        self.scenario = replace(self.scenario, max_accel=settings["max_accel"])
+        self.observe_ticks = settings["observe_ticks"]
+        extra = {"members": ExactMembers(self)} if self.exact_members else {}
+        self.decider = spec.build({**planner_defaults(), **self.planner_params}, self.seed, **extra)
+        self.learns = spec.learns
         self.world_: World | None = None
-        self.model_kind = model_of(self.planner) if learns else None
-        if self.model_kind == "has":
-            self.has = EllipseForecaster(budget_s=self.has_budget_ms / 1e3)
-        elif self.model_kind is not None:
-            self.dss = DSSModel(self.model_kind, seed=self.seed, observe_ticks=self.observe_ticks)
+        self.model_spec = spec.model_spec
+        self.model = None
+        if self.model_spec is not None:
+            self.model = self.model_spec.build({**OFFLINE_MODEL_PARAMS, **self.model_params}, self.seed)
 
     def _arrays(self, world: World) -> WorldArrays:
         sc = self.scenario
@@ -126,13 +125,6 @@ class OfflineEpisode:
             sc.capture_radius,
         )
 
-    def _model_update(self) -> Any | None:
-        """One model cycle from the newest state: the message the model node would publish, or None."""
-        if self.model_kind == "has":
-            clock = self.clock if self.has_budget_ms > 0 else None
-            return has_message(self.has) if self.has.update(clock) else None
-        return dss_message(self.dss) if self.dss.iterate() else None
-
     def run(self) -> dict[str, Any]:
         """Play the episode; its outcome, timings and model quality (module docstring). One thread, as
         each node runs (numba's and the BLAS's)."""
@@ -143,34 +135,30 @@ class OfflineEpisode:
     def _play(self) -> dict[str, Any]:
         limit = round(self.time_limit_s * TICKS_PER_SECOND)
         world = reset(self.scenario, self.defenders, np.random.default_rng(self.seed))
-        if self.decider.learns:
+        if self.learns:
             self.decider.warm_up()
-        if self.model_kind not in (None, "has"):
-            self.dss.learner.warm_up()  # as the model node does before its first state: no compile in the episode
+            self.model.warm_up()  # as the model node does before its first state: no compile in the episode
         command, commands, outputs = np.zeros(2), deque(), deque()
         model: dict[str, Any] | None = None
         model_free, planner_free = 0.0, 0
         model_s, planner_s, published = [], [], []
-        samples: dict[int, np.ndarray] = {}
+        truth: dict[int, np.ndarray] = {}
         stale = 0
         while world.outcome is None:
             while commands and commands[0][0] <= world.tick:
                 command = commands.popleft()[1]
             world = self.world_ = step(world, command, self.scenario, limit)
             state = self._arrays(world)
-            if self.model_kind == "has":
-                if len(world.defender_pos) >= 2:
-                    self.has.observe(world.defender_pos, world.tick)
-                if world.tick % self.has.sample_every == 0:
-                    samples[world.tick] = world.defender_pos
-            elif self.model_kind is not None:
-                self.dss.observe(world.tick, world.defender_pos, world.defender_vel)
+            if self.model is not None:
+                self.model.observe(state)
+                if world.tick % TRUTH_EVERY == 0:
+                    truth[world.tick] = world.defender_pos
             self.decider.observe(state)
             now = world.tick / TICKS_PER_SECOND
             model_free = max(model_free, now)
-            while self.model_kind is not None and model_free < now + 1.0 / TICKS_PER_SECOND:
+            while self.model is not None and model_free < now + 1.0 / TICKS_PER_SECOND:
                 t0 = self.clock()
-                message = self._model_update()
+                message = self.model.update(self.clock)
                 if message is None:  # nothing new to learn from until the next state
                     break
                 spent = self.clock() - t0
@@ -180,7 +168,7 @@ class OfflineEpisode:
                 published.append(message)
             while outputs and outputs[0][0] <= world.tick:
                 message = outputs.popleft()[1]
-                model = forecast_of(message) if self.model_kind == "has" else estimate_of(message)
+                model = self.model_spec.read(message)
             if world.tick >= planner_free and world.tick >= self.observe_ticks:
                 t0 = self.clock()
                 accel = self.decider.plan(state, model, self.clock)
@@ -188,11 +176,11 @@ class OfflineEpisode:
                 planner_s.append(spent)
                 planner_free = world.tick + max(1, math.ceil(self.charge(spent) * TICKS_PER_SECOND))
                 commands.append((planner_free - 1, np.asarray(accel, dtype=np.float64)))  # the next step's
-                if model is not None and world.tick - model["tick"] > self.decider.p["stale_ticks"]:
+                if model is not None and world.tick - model["tick"] > self.decider.params.stale_ticks:
                     stale += 1
-        return self._summary(world, model_s, planner_s, published, samples, stale)
+        return self._summary(world, model_s, planner_s, published, truth, stale)
 
-    def _summary(self, world, model_s, planner_s, published, samples, stale) -> dict[str, Any]:
+    def _summary(self, world, model_s, planner_s, published, truth, stale) -> dict[str, Any]:
         reached = world.outcome == "reached"
         out: dict[str, Any] = {
             "scenario": self.scenario.name,
@@ -209,37 +197,6 @@ class OfflineEpisode:
             "stale_decisions": stale,
             **self.decider.counts,
         }
-        if self.model_kind == "has":
-            series = [unpack_ellipse_forecast(m) for m in published]
-            coverage = has_coverage(samples, series)
-            out["coverage_observed"] = coverage["observed_mean"]
-            for lead in LEAD_TICKS:
-                seconds = lead // TICKS_PER_SECOND
-                out[f"coverage_{seconds}s"] = coverage[f"predicted_{seconds}s_mean"]
-        elif self.model_kind is not None:
-            out.update(self._dss_quality(published))
+        if self.model is not None:
+            out.update(self.model.quality(self.scenario, published, truth))
         return out
-
-    def _dss_quality(self, published: list[Any]) -> dict[str, Any]:
-        """Waypoints found and parameter errors ``learning_s`` after the observation phase (or at the end)."""
-        until = self.observe_ticks + int(self.learning_s * TICKS_PER_SECOND)
-        learned = [m for m in published if m.source_tick <= until] or published[:1]
-        errors = dss_errors(learned, self.scenario.boids) if learned else {}
-        truth = np.unique(self.scenario.waypoint_array, axis=0)
-        tracker, wtilde = self.dss.tracker, self.dss.waypoints.waypoints_
-        out: dict[str, Any] = {
-            "learning_s": (learned[-1].source_tick - self.observe_ticks) / TICKS_PER_SECOND if learned else None,
-            "waypoints_inferred": bool(tracker.complete_),
-            "inferred_error_px": _route_error(truth, np.asarray(tracker.waypoints)) if tracker.complete_ else None,
-            "wtilde_error_px": _route_error(truth, wtilde) if wtilde is not None else None,
-        }
-        for name in self.dss.learner.learned:
-            out[f"nse_{name}"] = errors[name]["nse_final"] if name in errors else None
-        return out
-
-
-def _route_error(truth: np.ndarray, estimated: np.ndarray) -> float | None:
-    """Mean distance (px) from each true waypoint to the nearest estimated one."""
-    if estimated is None or len(estimated) == 0:
-        return None
-    return float(np.linalg.norm(truth[:, None] - np.asarray(estimated)[None], axis=2).min(axis=1).mean())

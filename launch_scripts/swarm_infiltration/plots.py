@@ -18,7 +18,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from attacker_planner.episode_graph import MONTE_CARLO, PLANNERS
 from swarm_infiltration.campaign import (
     LEVEL,
     Config,
@@ -32,28 +31,15 @@ from swarm_infiltration.campaign import (
     sequence_table,
     success_interval,
 )
-from swarm_infiltration.sweep import LEARNED, RESULTS_FILE
+from swarm_infiltration.sweep import RESULTS_FILE
 
-LABELS = {
-    "naive": "naive",
-    "naive_flee": "naive (original rule)",
-    "has": "HAS",
-    "dss1": "DSS-1",
-    "dss3": "DSS-3",
-    "has_cem": "HAS + sequence search",
-    "dss1_cem": "DSS-1 + sequence search",
-    "dss3_cem": "DSS-3 + sequence search",
-}
-COLORS = {
-    "naive": "tab:gray",
-    "naive_flee": "tab:brown",
-    "has": "tab:blue",
-    "dss1": "tab:orange",
-    "dss3": "tab:green",
-    "has_cem": "tab:purple",
-    "dss1_cem": "tab:red",
-    "dss3_cem": "tab:olive",
-}
+
+def _label(cfg: Config) -> str:
+    """A series' legend: the planner's label, and its parameters where they are not the defaults."""
+    extra = cfg.planner.removeprefix(cfg.spec.name)
+    return cfg.spec.label + extra
+
+
 SYMBOLS = {"separation_radius": "r_s", "alignment_radius": "r_a", "cohesion_radius": "r_c"}
 FIGURES = {
     "fig5": "fig5_time_to_target.png",
@@ -72,25 +58,25 @@ def _per_scenario(configs, title: str, ylabel: str, point, out: Path) -> None:
     """One panel per scenario, one line per planner, x = defenders; ``point(cfg)`` gives (y, low, high, n)."""
     scenarios = _scenarios(configs)
     fig, axes = plt.subplots(1, len(scenarios), figsize=(5.2 * len(scenarios), 4.2), dpi=110, squeeze=False)
+    series = list(dict.fromkeys(key[2] for key in configs))
     for ax, scenario in zip(axes[0], scenarios, strict=True):
-        for k, planner in enumerate(PLANNERS):
+        for k, planner in enumerate(series):
             cells = sorted((key[1], cfg) for key, cfg in configs.items() if key[0] == scenario and key[2] == planner)
             xs, ys, lows, highs, ns = [], [], [], [], []
             for defenders, cfg in cells:
                 y, low, high, n = point(cfg)
                 if n and math.isfinite(y):
-                    xs.append(defenders * (1 + 0.015 * (k - (len(PLANNERS) - 1) / 2)))  # planners side by side
+                    xs.append(defenders * (1 + 0.015 * (k - (len(series) - 1) / 2)))  # series side by side
                     ys.append(y)
                     lows.append(y - low if math.isfinite(low) else 0.0)
                     highs.append(high - y if math.isfinite(high) else 0.0)
                     ns.append(n)
             if not xs:
                 continue
-            ax.errorbar(xs, ys, yerr=[lows, highs], marker="o", capsize=3, color=COLORS[planner], label=LABELS[planner])
+            colour, label = cells[0][1].spec.colour, _label(cells[0][1])
+            ax.errorbar(xs, ys, yerr=[lows, highs], marker="o", capsize=3, color=colour, label=label)
             for x, y, n in zip(xs, ys, ns, strict=True):
-                ax.annotate(
-                    f"{n}", (x, y), textcoords="offset points", xytext=(4, 3), fontsize=7, color=COLORS[planner]
-                )
+                ax.annotate(f"{n}", (x, y), textcoords="offset points", xytext=(4, 3), fontsize=7, color=colour)
         ax.set_title(f"{scenario}")
         ax.set_xlabel("defenders")
         ax.set_ylabel(ylabel)
@@ -121,24 +107,35 @@ def _figure8(rows: list[dict[str, Any]], configs, out: Path) -> None:
     """(a) DSS learning curves and (b) HAS ellipse coverage, in the configuration closest to the paper's
     (medium, 100 defenders)."""
     candidates = sorted(
-        {(key[0], key[1]) for key in configs if key[2] in MONTE_CARLO},
+        {(key[0], key[1]) for key, cfg in configs.items() if cfg.spec.learns},
         key=lambda c: (c[0] != "medium", abs(c[1] - 100)),
     )
     fig, (ax_a, ax_b) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=110)
     if candidates:
         scenario, defenders = candidates[0]
         chosen = [r for r in rows if r["scenario"] == scenario and int(r["defenders"]) == defenders]
-        for planner, style in (("dss1", "-"), ("dss3", "--")):
-            for name in LEARNED:
-                grid, med, q1, q3, n = learning_curves(chosen, planner, name)
+        learners = [
+            cfg for key, cfg in configs.items() if key[:2] == (scenario, defenders) and cfg.spec.model_spec is not None
+        ]
+        learners = [cfg for cfg in learners if cfg.spec.model_spec.learned and cfg.spec.paper]
+        for cfg, style in zip(learners, ("-", "--", ":", "-."), strict=False):
+            for name in cfg.spec.model_spec.learned:
+                grid, med, q1, q3, n = learning_curves(chosen, cfg.planner, name)
                 if n == 0:
                     continue
-                label = f"{LABELS[planner]} {SYMBOLS[name]} ({n})"
+                label = f"{_label(cfg)} {SYMBOLS.get(name, name)} ({n})"
                 line = ax_a.plot(grid, med, style, label=label)[0]
                 ax_a.fill_between(grid, q1, q3, color=line.get_color(), alpha=0.15)
         ax_a.set_yscale("symlog", linthresh=1e-3)
         ax_a.set_title(f"(a) DSS learning curves, {scenario}, {defenders} defenders")
-        has = configs.get((scenario, defenders, "has"))
+        has = next(
+            (
+                cfg
+                for key, cfg in configs.items()
+                if key[:2] == (scenario, defenders) and cfg.spec.paper and any(cfg.values("coverage_observed_mean"))
+            ),
+            None,
+        )
         columns = ("coverage_observed_mean", "coverage_1s_mean", "coverage_5s_mean", "coverage_13s_mean")
         data = [has.values(c) for c in columns] if has else []
         if any(data):
@@ -167,7 +164,7 @@ def _figure9(configs, out: Path) -> None:
         ("model: one HAS update / DSS learning iteration", "planner: one decision (paper: 300 rollouts x 800 ticks)"),
         strict=True,
     ):
-        for planner in MONTE_CARLO:
+        for planner in dict.fromkeys(key[2] for key, cfg in configs.items() if cfg.spec.learns):
             cells = sorted((key[1], cfg) for key, cfg in configs.items() if key[0] == scenario and key[2] == planner)
             points = [(d, *mean_interval(cfg.values(column)), len(cfg.values(column))) for d, cfg in cells]
             points = [p for p in points if p[3]]
@@ -180,8 +177,8 @@ def _figure9(configs, out: Path) -> None:
                 yerr=[h if math.isfinite(h) else 0.0 for h in half],
                 marker="o",
                 capsize=3,
-                color=COLORS[planner],
-                label=LABELS[planner],
+                color=cells[0][1].spec.colour,
+                label=_label(cells[0][1]),
             )
             for xi, yi, ni in zip(x, y, n, strict=True):
                 ax.annotate(f"{ni}", (xi, yi), textcoords="offset points", xytext=(4, 3), fontsize=7)

@@ -29,12 +29,11 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from attacker_planner.model_outputs import estimate_of
 from swarm_infiltration.launcher import exit_description
 from swarm_infiltration.live import live_warning
 from swarm_infiltration.recorder import METADATA_NAME
-from swarm_models.dss import normalised_squared_error
-from swarm_models.has.ellipse import Ellipse, coverage
+from swarm_models.outputs import estimate_of
+from swarm_models.quality import dss_errors, has_coverage
 from swarm_msgs_py.convert import (
     EpisodeStatus,
     MalformedMessageError,
@@ -48,12 +47,9 @@ from swarm_msgs_py.runtime.discovery import discovery_from_env
 from swarm_msgs_py.topics import BY_NAME
 from swarm_sim.admission import Episode
 from swarm_sim.params import BoidsParams
-from swarm_sim.scenario import TICKS_PER_SECOND, scenario_from_dict, stamp_tick
+from swarm_sim.scenario import scenario_from_dict, stamp_tick
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
-LEAD_TICKS = (60, 300, 780)
-"""HAS coverage lead times: 1 s, 5 s and 13 s (paper figure 8b)."""
-
 
 _CUT_OFF = (McapError, EOFError, ValueError, AssertionError, OSError, struct.error)
 """What the mcap reader raises on a file that ends early (OSError: too short to seek back from its end)."""
@@ -253,54 +249,6 @@ def _percentiles(values: list[float]) -> dict[str, float] | None:
         return None
     arr = np.asarray(values, dtype=np.float64)
     return {"p50": float(np.median(arr)), "p95": float(np.percentile(arr, 95)), "max": float(arr.max())}
-
-
-def has_coverage(states: dict[int, np.ndarray], forecasts: list[Any]) -> dict[str, Any]:
-    """Share of defenders inside the observed ellipse, and inside the predicted ellipse at each lead time
-    when that future arrives (paper figure 8b)."""
-    observed, predicted = [], {lead: [] for lead in LEAD_TICKS}
-    for series in forecasts:
-        if series.source_tick in states:
-            observed.append(coverage(states[series.source_tick], Ellipse(*series.observed)))
-        for lead in LEAD_TICKS:
-            tick = series.source_tick + lead
-            if tick in states and lead <= len(series.forecast):
-                predicted[lead].append(coverage(states[tick], Ellipse(*series.forecast[lead - 1])))
-    return {
-        "observed_min": min(observed) if observed else None,
-        "observed_mean": float(np.mean(observed)) if observed else None,
-        **{
-            f"predicted_{lead // TICKS_PER_SECOND}s_mean": float(np.mean(v)) if v else None
-            for lead, v in predicted.items()
-        },
-        **{
-            f"predicted_{lead // TICKS_PER_SECOND}s_min": float(np.min(v)) if v else None
-            for lead, v in predicted.items()
-        },
-        "forecasts": len(forecasts),
-    }
-
-
-def dss_errors(estimates: list[Any], truth: BoidsParams) -> dict[str, Any]:
-    """Normalised squared error ((p~ - p) / p)^2 of each learned parameter: first, last, and the learning
-    curve as [seconds since tick 0, error] at most once per second (paper figure 8a)."""
-    if not estimates:
-        return {}
-    out: dict[str, Any] = {"iterations": estimates[-1].iteration}
-    values = [dict(zip(e.parameter_names, e.parameter_values, strict=True)) for e in estimates]
-    seconds = [e.source_tick / TICKS_PER_SECOND for e in estimates]
-    sampled = [i for i in range(len(estimates)) if i == 0 or int(seconds[i]) > int(seconds[i - 1])]
-    for name in estimates[-1].parameter_names:
-        true = getattr(truth, name)
-        curve = [normalised_squared_error(v[name], true) for v in values]
-        out[name] = {
-            "final": values[-1][name],
-            "true": true,
-            "nse_first": curve[0],
-            "nse_final": curve[-1],
-            "curve": [[round(seconds[i], 3), curve[i]] for i in sampled],
-        }
-    return out
 
 
 def report(rec: Recording) -> dict[str, Any]:

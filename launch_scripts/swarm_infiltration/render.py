@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Ellipse as EllipsePatch
 
-from attacker_planner.model_outputs import estimate_of
+from swarm_models.outputs import estimate_of
 from swarm_msgs_py.convert import unpack_ellipse_forecast
 from swarm_sim.scenario import scenario_from_dict
 

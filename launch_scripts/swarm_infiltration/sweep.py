@@ -34,11 +34,14 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+import yaml
 from tqdm import tqdm
 
-from attacker_planner.episode_graph import MONTE_CARLO, OBSERVE_TICKS, START_TIMEOUT_S
+from attacker_planner.episode_graph import START_TIMEOUT_S, observe_ticks
+from attacker_planner.registry import planner as planner_spec
 from swarm_infiltration.recording import read_recording, report
 from swarm_models.dss import VARIANTS
+from swarm_models.quality import LEAD_SECONDS
 from swarm_msgs_py import __version__
 from swarm_sim.scenario import TICKS_PER_SECOND
 
@@ -53,6 +56,8 @@ COLUMNS = [
     "scenario",
     "defenders",
     "planner",
+    "series",
+    "params",
     "repeat",
     "seed",
     "outcome",
@@ -79,6 +84,7 @@ COLUMNS = [
     "host",
     "wall_s",
     "version",
+    "commit",
     "finished_at",
 ]
 
@@ -102,10 +108,73 @@ class EpisodeSpec:
     seed: int
     rate_hz: float = 60.0
     time_limit_s: float = 300.0
+    sim_params: tuple[str, ...] = ()
+    model_params: tuple[str, ...] = ()
+    planner_params: tuple[str, ...] = ()
+
+    @property
+    def params(self) -> dict[str, dict[str, Any]]:
+        """The non-default parameters by node (``sim``, ``model``, ``planner``), values as YAML reads them."""
+        return {node: dict(_assigned(item) for item in items) for node, items in _given(self) if items}
+
+    @property
+    def series(self) -> str:
+        """The planner and its non-default parameters: ``dss1_cem[planner.budget_ms=24]``; two settings of one
+        planner are two series of the results and the plots."""
+        items = [f"{node}.{k}={v}" for node, values in self.params.items() for k, v in sorted(values.items())]
+        return self.planner + (f"[{','.join(items)}]" if items else "")
 
     @property
     def key(self) -> str:
-        return f"{Path(self.scenario).stem}/{self.defenders}/{self.planner}/{self.seed}"
+        return f"{Path(self.scenario).stem}/{self.defenders}/{self.series}/{self.seed}"
+
+
+def _assigned(item: str) -> tuple[str, Any]:
+    name, _, text = item.partition(":=")
+    return name, yaml.safe_load(text)
+
+
+def check_params(params: dict[str, list[str]]) -> None:
+    """Refuse, with a ValueError, a parameter that the node it is given for does not declare."""
+    from attacker_planner.planner_node import parameters as planner_parameters
+    from swarm_models.model_node import parameters as model_parameters
+    from swarm_sim.simulator_node import PARAMETERS as SIM_PARAMETERS
+
+    declared = {
+        "sim": [spec.name for spec in SIM_PARAMETERS],
+        "model": [spec.name for spec in model_parameters()],
+        "planner": [spec.name for spec in planner_parameters()],
+    }
+    for node, items in params.items():
+        for item in items:
+            name = item.partition(":=")[0]
+            if name not in declared[node]:
+                raise ValueError(
+                    f"--{node}-param {item!r}: the {node} node has no parameter {name!r}; it has "
+                    f"{', '.join(declared[node])}"
+                )
+
+
+def provenance() -> str:
+    """The code that runs: the git commit of this checkout (``+dirty`` with uncommitted changes), or, for
+    an installed package outside a checkout, its version (``0.1.0 (installed)``)."""
+    root = Path(__file__).resolve().parents[2]
+    if (root / ".git").exists():
+        try:
+            commit = subprocess.run(
+                ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, check=True, timeout=10
+            ).stdout.strip()
+            dirty = subprocess.run(
+                ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                capture_output=True,
+                text=True,
+                check=True,
+                timeout=10,
+            ).stdout.strip()
+            return commit + ("+dirty" if dirty else "")
+        except (OSError, subprocess.SubprocessError):
+            pass
+    return f"{__version__} (installed)"
 
 
 def plan_episodes(
@@ -151,13 +220,15 @@ def episode_row(spec: EpisodeSpec, summary: dict[str, Any], metrics: dict[str, A
     model = summary.get("model") or {}
     errors = metrics.get("dss_errors", {})
     coverage = metrics.get("has_coverage", {})
-    observe_s = OBSERVE_TICKS / TICKS_PER_SECOND if spec.planner in MONTE_CARLO else 0.0
+    observe_s = observe_ticks(spec.planner) / TICKS_PER_SECOND
     curve = {name: [[t - observe_s, nse] for t, nse in errors[name]["curve"]] for name in LEARNED if name in errors}
     return {
         "key": spec.key,
         "scenario": spec.scenario,
         "defenders": spec.defenders,
         "planner": spec.planner,
+        "series": spec.series,
+        "params": json.dumps(spec.params, sort_keys=True),
         "repeat": spec.repeat,
         "seed": spec.seed,
         "outcome": summary["outcome"],
@@ -177,7 +248,7 @@ def episode_row(spec: EpisodeSpec, summary: dict[str, Any], metrics: dict[str, A
         **{f"nse_final_{name}": errors[name]["nse_final"] if name in errors else "" for name in LEARNED},
         "learning_curve": json.dumps(curve) if curve else "",
         "coverage_observed_mean": _number(coverage.get("observed_mean")),
-        **{f"coverage_{s}s_mean": _number(coverage.get(f"predicted_{s}s_mean")) for s in (1, 5, 13)},
+        **{f"coverage_{s}s_mean": _number(coverage.get(f"predicted_{s}s_mean")) for s in LEAD_SECONDS},
         "version": summary["version"],
     }
 
@@ -235,6 +306,10 @@ def run_episode(spec: EpisodeSpec, record_dir: str | None = None) -> dict[str, A
     return {**row, "failed_attempts": failed}
 
 
+def _given(spec: EpisodeSpec) -> list[tuple[str, tuple[str, ...]]]:
+    return [("sim", spec.sim_params), ("model", spec.model_params), ("planner", spec.planner_params)]
+
+
 def _attempt(spec: EpisodeSpec, record_dir: str | None) -> dict[str, Any]:
     started = time.monotonic()
     wall_limit = START_TIMEOUT_S + spec.time_limit_s * TICKS_PER_SECOND / spec.rate_hz * 1.5 + 120.0
@@ -246,8 +321,10 @@ def _attempt(spec: EpisodeSpec, record_dir: str | None) -> dict[str, Any]:
             *("--scenario", spec.scenario, "--defenders", str(spec.defenders), "--planner", spec.planner),
             *("--seed", str(spec.seed), "--rate-hz", str(spec.rate_hz), "--time-limit-s", str(spec.time_limit_s)),
             *("--domain-id", str(domain), "--log-dir", str(Path(tmp) / "logs"), "--json"),
+            *(f"--{node}-param={item}" for node, items in _given(spec) for item in items),
         ]
-        if spec.planner in MONTE_CARLO or record_dir:
+        learns = planner_spec(spec.planner).learns
+        if learns or record_dir:
             cmd += ["--record", str(record)]
         env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
         out, err = Path(tmp) / "stdout", Path(tmp) / "stderr"
@@ -259,12 +336,13 @@ def _attempt(spec: EpisodeSpec, record_dir: str | None) -> dict[str, Any]:
             lines = err.read_text().strip().splitlines() or [f"exit status {code}"]
             return {"key": spec.key, "error": lines[-1]}
         summary = json.loads(out.read_text())
-        metrics = report(read_recording(str(record))) if spec.planner in MONTE_CARLO else {}
+        metrics = report(read_recording(str(record))) if learns else {}
     row = episode_row(spec, summary, metrics)
     row.update(
         domain_id=domain,
         host=socket.gethostname(),
         wall_s=round(time.monotonic() - started, 1),
+        commit=provenance(),
         finished_at=datetime.now(UTC).isoformat(timespec="seconds"),
     )
     return row
@@ -355,7 +433,10 @@ def sweep(
         Path(record_dir).mkdir(exist_ok=True)
     with (out / SWEEP_LOG).open("a") as log:  # one line per invocation: what was asked, and when
         started = datetime.now(UTC).isoformat(timespec="seconds")
-        log.write(json.dumps({"started": started, "version": __version__, "episodes": [asdict(s) for s in specs]}))
+        episodes = [asdict(s) for s in specs]
+        log.write(
+            json.dumps({"started": started, "version": __version__, "commit": provenance(), "episodes": episodes})
+        )
         log.write("\n")
     rows = (
         _ray(pending, record_dir, ray_address, cpus_per_episode)

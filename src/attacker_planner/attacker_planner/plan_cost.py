@@ -146,7 +146,8 @@ class DefenderHazard:
     interaction_radius: float = 70.0
     caps_: np.ndarray = field(init=False, repr=False)
     grids_: object = field(init=False, repr=False)
-    last_clearance_: np.ndarray | None = field(init=False, default=None)
+    _scored: np.ndarray | None = field(init=False, default=None, repr=False)
+    """The clearance of the last call's rollouts (scratch of :meth:`interacting`, not learned state)."""
 
     def __post_init__(self) -> None:
         sigma = np.asarray(self.sigma, dtype=np.float64)[: len(self.forecast)]
@@ -154,14 +155,18 @@ class DefenderHazard:
         self.grids_ = swarm_grids(self.forecast, self.caps_)
 
     def __call__(self, paths: np.ndarray) -> np.ndarray:
-        self.last_clearance_ = clearance(paths, self.grids_)
-        return clearance_hazard(self.last_clearance_, self.capture_radius, self.sigma)
+        self._scored = clearance(paths, self.grids_)
+        return clearance_hazard(self._scored, self.capture_radius, self.sigma)
+
+    def clearance(self, paths: np.ndarray) -> np.ndarray:
+        """The clearance (H, k) of k paths to the forecast defenders, px."""
+        return clearance(paths, self.grids_)
 
     def interacting(self) -> np.ndarray:
         """Which rollouts of the last call come within ``interaction_radius`` of the swarm early enough."""
-        if self.interaction is None or self.last_clearance_ is None:
-            return np.zeros(0 if self.last_clearance_ is None else self.last_clearance_.shape[1], dtype=bool)
-        early = self.last_clearance_[: self.interaction_ticks]
+        if self.interaction is None or self._scored is None:
+            return np.zeros(0 if self._scored is None else self._scored.shape[1], dtype=bool)
+        early = self._scored[: self.interaction_ticks]
         return early.min(axis=0) < self.interaction_radius
 
     def rescore_ticks(self, ticks: int, until: int | None = None) -> int:
@@ -207,10 +212,25 @@ class EllipseHazard:
     reflex_sigma: np.ndarray
     cap: float = 80.0
     grids_: object = field(init=False, repr=False)
-    last_clearance_: np.ndarray | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
         self.grids_ = swarm_grids(self.reflex, self.cap)
+
+    def clearance(self, paths: np.ndarray) -> np.ndarray | None:
+        """The clearance (T, k) of k paths to the observed defenders' forecast over its T ticks, px (None
+        without one)."""
+        near = min(len(self.reflex), len(paths))
+        return clearance(paths[:near], self.grids_) if near else None
+
+    def interacting(self) -> np.ndarray:
+        """No rollout is re-scored: the ellipse has no members to simulate."""
+        return np.zeros(0, dtype=bool)
+
+    def rescore_ticks(self, ticks: int, until: int | None = None) -> int:
+        return 0
+
+    def rescore(self, paths, accels, until=None, most=None):
+        raise TypeError("the ellipse hazard re-scores nothing: it marks no rollout as interacting")
 
     def __call__(self, paths: np.ndarray) -> np.ndarray:
         hazard = ellipse_encounters(
@@ -222,5 +242,4 @@ class EllipseHazard:
             seen = 1.0 - np.arange(near)[:, None] / len(self.reflex)
             reflex = clearance_hazard(c, self.capture_radius, self.reflex_sigma)
             hazard[:near] = seen * reflex + (1.0 - seen) * hazard[:near]
-            self.last_clearance_ = c
         return hazard

@@ -1,26 +1,16 @@
 """``ros2 run attacker_planner planner`` (``swarm-planner``): decides the attacker's acceleration.
 
-``planner:=naive`` (paper 4.2.2) acts from tick 0; so does ``planner:=naive_flee``, the naive rule of the
-authors' released code (flee from the nearest defender within r_s instead of adding a repulsion).
-``planner:=has`` and ``planner:=dss`` hold the attacker still while the episode is observing, then replan at
-once from the newest state after every cycle, with the newest HAS ellipse forecast or DSS estimate, by one of
-two searches:
-
-- ``search:=paper`` (paper 3.3): |V| constant accelerations rolled out for h ticks. A model output that is
-  missing or more than ``stale_ticks`` older than the state makes the cycle fall back to naive (counted).
-- ``search:=cem`` (ours, :mod:`attacker_planner.sequence`): an anytime cross-entropy search over sequences of
-  velocity commands (wait, weave, go) within ``budget_ms``, costed by time to target plus the price of the
-  expected captures, warm-started from the last cycle's plan. HAS plans on the newest forecast shifted to the
-  current tick however late it is (late ones are counted as ``stale_forecasts``, never replaced by naive);
-  DSS re-scores the candidates that come near the swarm on a forecast in which the defenders see the
-  attacker on that candidate's path. Its diagnostics report the plan's predicted clearance, time to target
-  and capture probability, and the candidates evaluated.
+``planner:=NAME`` picks a planner of :mod:`attacker_planner.registry`. ``naive`` (paper 4.2.2) and
+``naive_flee`` (the naive rule of the authors' released code) act from tick 0. The planners on a model
+(``has``, ``dss1``, ``dss3``: the paper's Monte Carlo search, 3.3; ``has_cem``, ``dss1_cem``, ``dss3_cem``:
+our sequence search, :mod:`attacker_planner.sequence`) subscribe to their model's output, hold the attacker
+still while the episode is observing, then replan at once from the newest state after every cycle.
 
 Every command is stamped with the stamp of the state it was computed from; the chosen plan's path goes out
 on /attacker/plan (nav_msgs/Path, ``plan_rate_hz``) for viewers such as Foxglove and RViz. States and model
-outputs that do not fit the episode (:mod:`swarm_sim.admission`) are dropped and counted by cause.
-``rollouts``, ``budget_ms``, ``failure_cost`` and ``encounter_ticks`` can change while it runs
-(``ros2 param set``); the others are read at start.
+outputs that do not fit the episode (:mod:`swarm_sim.admission`) are dropped and counted by cause. The
+parameters are the common ones and every registered planner's settings (one spec per name); those a planner
+marks live can change while it runs (``ros2 param set``), the others are read at start.
 """
 
 from __future__ import annotations
@@ -34,17 +24,8 @@ from typing import Any
 import numba
 import numpy as np
 
-from attacker_planner.decision import LIVE, NAIVE, Decider
-from attacker_planner.model_outputs import estimate_of, forecast_of
-from swarm_models.has.ellipse import PAPER_CONFIDENCE
-from swarm_msgs_py.convert import (
-    AccelStamped,
-    EllipseForecast,
-    EpisodeStatus,
-    SwarmEstimate,
-    WorldState,
-    header,
-)
+from attacker_planner.registry import planner, planners
+from swarm_msgs_py.convert import AccelStamped, EpisodeStatus, WorldState, header
 from swarm_msgs_py.diagnostics import OK, WARN, DiagnosticArray, RollingStats, diagnostic_array
 from swarm_msgs_py.runtime import (
     QOS_DEFAULT,
@@ -56,104 +37,46 @@ from swarm_msgs_py.runtime import (
     message_type,
     run_node,
 )
+from swarm_msgs_py.runtime.parameters import specs_of
+from swarm_msgs_py.settings import live_settings
 from swarm_sim.admission import Episode
 from swarm_sim.views import path_cdr
 
-PARAMETERS = (
-    ParameterSpec("planner", "naive", ParameterDescriptor("decision method", choices=(*NAIVE, "has", "dss"))),
-    ParameterSpec(
-        "search",
-        "paper",
-        ParameterDescriptor("has/dss: paper (constant actions) or cem (sequences)", choices=("paper", "cem")),
-    ),
-    ParameterSpec("seed", 0, ParameterDescriptor("seed of the sampled actions", from_value=0)),
-    ParameterSpec("rollouts", 300, ParameterDescriptor("|V|, sampled actions per plan", from_value=1)),
-    ParameterSpec("horizon", 800, ParameterDescriptor("h, ticks per rollout", from_value=1)),
-    ParameterSpec("action_magnitude", 0.1, ParameterDescriptor("|v| of Monte Carlo actions", from_value=0.0)),
-    ParameterSpec("naive_accel", 0.5, ParameterDescriptor("naive attraction m_w (and its clip)", from_value=0.0)),
-    ParameterSpec(
-        "collision_margin",
-        None,
-        ParameterDescriptor("DSS rollout collision distance; the capture radius when unset", from_value=0.0),
-        float,
-    ),
-    ParameterSpec(
-        "reanchor_ticks",
-        60,
-        ParameterDescriptor(
-            "DSS: re-simulate the swarm from the newest state at least this often (extend it in between)",
-            from_value=0,
+
+def parameters() -> tuple[ParameterSpec, ...]:
+    """The node's parameters: which planner, its seed, the plan's publishing rate and threads, then every
+    registered planner's settings (one spec per name; the chosen planner reads its own)."""
+    common = (
+        ParameterSpec("planner", "naive", ParameterDescriptor("decision method", choices=tuple(planners()))),
+        ParameterSpec("seed", 0, ParameterDescriptor("seed of the sampled actions", from_value=0)),
+        ParameterSpec(
+            "plan_rate_hz",
+            10.0,
+            ParameterDescriptor("rate of the chosen plan's path on /attacker/plan (0: not published)", from_value=0.0),
         ),
-    ),
-    ParameterSpec(
-        "stale_ticks",
-        120,
-        ParameterDescriptor("model output older than this: naive (paper search) or counted (cem)", from_value=1),
-    ),
-    ParameterSpec("budget_ms", 12.0, ParameterDescriptor("cem: wall-clock budget of one plan cycle", from_value=0.0)),
-    ParameterSpec(
-        "failure_cost", 3000.0, ParameterDescriptor("cem: ticks a capture costs (the risk's price)", from_value=0.0)
-    ),
-    ParameterSpec(
-        "encounter_ticks",
-        10.0,
-        ParameterDescriptor(
-            "cem: consecutive ticks of one near pass, counted as one chance to be caught (the forecast's error "
-            "persists from tick to tick)",
-            from_value=1.0,
+        ParameterSpec(
+            "threads",
+            1,
+            ParameterDescriptor(
+                "numba threads of the swarm simulations (more than 1 only on idle cores: a parallel kernel waits "
+                "for every thread at its end, and on cores the simulator and the model also use that wait cost "
+                "2.2 ms simulations 80 ms)",
+                from_value=1,
+                to_value=numba.config.NUMBA_NUM_THREADS,
+            ),
         ),
-    ),
-    ParameterSpec(
-        "interaction",
-        True,
-        ParameterDescriptor("cem, DSS: re-score candidates near the swarm on a swarm that sees the attacker"),
-    ),
-    ParameterSpec(
-        "interaction_ticks", 90, ParameterDescriptor("cem, DSS: ticks of the interaction-aware forecast", from_value=1)
-    ),
-    ParameterSpec(
-        "reflex_ticks",
-        40,
-        ParameterDescriptor(
-            "cem, HAS: ticks over which the plan's hazard hands over from the observed defenders, forecast by "
-            "reflex_forecast, to the ellipse",
-            from_value=1,
-        ),
-    ),
-    ParameterSpec(
-        "reflex_forecast",
-        "patrol_flow",
-        ParameterDescriptor(
-            "cem, HAS: the observed defenders' forecast over reflex_ticks: patrol_flow (where the swarm's members "
-            "went before from the same place, velocity and phase of the patrol, learned in the run, and their "
-            "own acceleration over the first ticks) or constant_velocity",
-            choices=("constant_velocity", "patrol_flow"),
-        ),
-    ),
-    ParameterSpec(
-        "has_confidence",
-        PAPER_CONFIDENCE,
-        ParameterDescriptor("cem, HAS: the model's ellipse confidence", from_value=0.5, to_value=0.99999999),
-    ),
-    ParameterSpec(
-        "plan_rate_hz",
-        10.0,
-        ParameterDescriptor("rate of the chosen plan's path on /attacker/plan (0: not published)", from_value=0.0),
-    ),
-    ParameterSpec(
-        "threads",
-        1,
-        ParameterDescriptor(
-            "numba threads of the swarm simulations (more than 1 only on idle cores: a parallel kernel waits for "
-            "every thread at its end, and on cores the simulator and the model also use that wait cost 2.2 ms "
-            "simulations 80 ms)",
-            from_value=1,
-            to_value=numba.config.NUMBA_NUM_THREADS,
-        ),
-    ),
-)
-DEFAULTS = {spec.name: spec.default for spec in PARAMETERS}
-"""Every planner parameter's default, by name."""
+    )
+    specs = {spec.name: spec for spec in common}
+    for entry in planners().values():
+        for spec in specs_of(entry.params_class):
+            if specs.setdefault(spec.name, spec) != spec:
+                raise ValueError(f"planner {entry.name!r} declares parameter {spec.name!r} unlike another planner")
+    return tuple(specs.values())
+
+
+def defaults() -> dict[str, object]:
+    """Every planner parameter's default, by name."""
+    return {spec.name: spec.default for spec in parameters()}
 
 
 PLAN_POSES = 100
@@ -174,13 +97,15 @@ PHASES = frozenset(
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner")
-        p = self.declare_parameters(PARAMETERS)
+        p = self.declare_parameters(parameters())
         numba.set_num_threads(p["threads"])
-        self.decider = Decider(p)
-        self.decider.warm_up()  # before subscribing: the world's tick 0 waits for this node's subscription
-        for name in LIVE:
-            self.allow_live_change(name, partial(self.decider.tune, name))
         self.kind = p["planner"]
+        spec = planner(self.kind)
+        self.learns = spec.learns
+        self.decider = spec.build(p, p["seed"])
+        self.decider.warm_up()  # before subscribing: the world's tick 0 waits for this node's subscription
+        for name in live_settings(spec.params_class):
+            self.allow_live_change(name, partial(self.decider.tune, name))
         self.cmd = self.create_publisher(AccelStamped, "/attacker/cmd_accel", QOS_RELIABLE_LATEST)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
         self.plan_pub = self.create_publisher(Path, "/attacker/plan", QOS_DEFAULT)
@@ -188,20 +113,17 @@ class PlannerNode(Node):
         self.plan_published = -math.inf
         self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST, sent_at=True)
         self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED.with_depth(16))
-        if self.kind == "has":
+        model = spec.model_spec
+        if model is not None:
+            self.read_model = model.read
             self.create_subscription(
-                EllipseForecast, "/swarm_model/ellipses", self.on_model, QOS_RELIABLE_LATEST, sent_at=True
-            )
-        elif self.kind == "dss":
-            self.create_subscription(
-                SwarmEstimate, "/swarm_model/estimate", self.on_model, QOS_RELIABLE_LATEST, sent_at=True
+                message_type(model.message), model.topic, self.on_model, QOS_RELIABLE_LATEST, sent_at=True
             )
         self.state: Any = None
         self.model: Any = None
         self.phase = EpisodeStatus.PHASE_OBSERVING
         self.planned_tick = -1
         self.episode = Episode()
-        self.read_model = forecast_of if self.kind == "has" else estimate_of
         self.counts = {"decisions": 0, "holds": 0, "status_dropped": 0}
         self.candidates = RollingStats(300)
         self.cycle = RollingStats(300)
@@ -235,7 +157,7 @@ class PlannerNode(Node):
             return
         self.planned_tick = world.tick
         t0 = time.perf_counter()
-        holding = self.decider.learns and self.phase == EpisodeStatus.PHASE_OBSERVING
+        holding = self.learns and self.phase == EpisodeStatus.PHASE_OBSERVING
         accel = np.zeros(2) if holding else self.decider.plan(world, self.model, time.perf_counter)
         msg = AccelStamped(header=header(world.stamp_ns))
         msg.accel.linear.x, msg.accel.linear.y = float(accel[0]), float(accel[1])
@@ -245,8 +167,8 @@ class PlannerNode(Node):
             return
         self.counts["decisions"] += 1
         self.cycle.add((time.perf_counter() - t0) * 1e3)
-        if self.decider.last_plan is not None:
-            self.candidates.add(self.decider.last_plan.candidates)
+        if self.decider.last_candidates is not None:
+            self.candidates.add(self.decider.last_candidates)
         self.last_decision = time.monotonic()
         if self.first_decision is None:
             self.first_decision = self.last_decision
@@ -272,16 +194,17 @@ class PlannerNode(Node):
             "decisions_per_s": (self.counts["decisions"] - 1) / span if span > 0 else 0.0,
             **self.cycle.summary("cycle_ms"),
         }
-        if self.decider.sequence is not None:
-            values.update(self.decider.sequence_diagnostics())
-            values.update(self.candidates.summary("candidates"))
+        values.update(self.decider.diagnostics())
+        values.update(self.candidates.summary("candidates"))
         level = WARN if counts["naive_fallbacks"] or counts["states_dropped"] else OK
         stamp = self.state.stamp_ns if self.state is not None else 0
         self.diag_pub.publish(diagnostic_array(stamp, f"planner: {self.kind}", values, level))
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(PlannerNode, prog="planner", description=__doc__.splitlines()[0], parameters=PARAMETERS, args=args)
+    return run_node(
+        PlannerNode, prog="planner", description=__doc__.splitlines()[0], parameters=parameters(), args=args
+    )
 
 
 if __name__ == "__main__":

@@ -37,14 +37,34 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from attacker_planner.plan_cost import TOP_SPEED, departure, expected_captures, time_to_go
 from attacker_planner.tracking import segment_ends, track_commands
 
-Hazard = Callable[[np.ndarray], np.ndarray]
+
+class Hazard(Protocol):
+    """What a plan's capture risk is read from (:mod:`attacker_planner.plan_cost`): DSS's
+    :class:`~attacker_planner.plan_cost.DefenderHazard` and HAS's :class:`~attacker_planner.plan_cost.EllipseHazard`."""
+
+    def __call__(self, paths: np.ndarray) -> np.ndarray:
+        """Per-tick capture intensity (H, k) of k paths (H, k, 2)."""
+
+    def clearance(self, paths: np.ndarray) -> np.ndarray | None:
+        """The paths' clearance (T, k) to the swarm it forecasts, px; None where it has none."""
+
+    def interacting(self) -> np.ndarray:
+        """Which rollouts of the last call are to be re-scored (k bools; none for a hazard that cannot)."""
+
+    def rescore_ticks(self, ticks: int, until: int | None = None) -> int:
+        """How many first ticks of a rollout of ``ticks`` a re-scoring simulates."""
+
+    def rescore(
+        self, paths: np.ndarray, accels: np.ndarray, until: int | None = None, most: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """(hazard, clearance, ticks simulated) of rollouts re-scored on a swarm that sees the attacker."""
 
 
 class Candidate(NamedTuple):
@@ -252,7 +272,9 @@ class SequencePlanner:
             if reaching.any():
                 excess = float(cost[reaching].min()) - float(np.linalg.norm(to_target)) / TOP_SPEED
                 opening = min(opening, excess)
-            near = hazard.interacting() if hasattr(hazard, "interacting") else np.zeros(len(cost), bool)
+            near = hazard.interacting()
+            if len(near) == 0:
+                near = np.zeros(len(cost), bool)
             for i in np.argsort(cost)[: self.elite]:
                 row = (cost[i], commands[i], paths[:, i], accels[:, i], reach[i], captures[i], start[i], near[i])
                 pool.append(Candidate(*row))
@@ -264,7 +286,7 @@ class SequencePlanner:
             std = np.maximum(elite.std(axis=0), self.min_std)
             # leave room for re-scoring the best near candidate on the interaction-aware forecast
             any_near = any(item.near for item in pool)  # only a hazard that re-scores marks candidates near
-            reserve = self.rescore_tick_s_ * hazard.interaction_ticks if any_near else 0.0
+            reserve = self.rescore_tick_s_ * hazard.rescore_ticks(self.horizon) if any_near else 0.0
             if rounds >= self.max_rounds or (clock is not None and clock() - started + reserve >= self.budget_s):
                 break
         chosen, rescored = self._rescore(pool, hazard, clock, started)
@@ -273,7 +295,6 @@ class SequencePlanner:
         cost_, commands, path, accels, reach, captures, _, _ = chosen
         per_tick = np.repeat(commands, self.durations, axis=0)
         self.best_, self.best_tick_ = per_tick, tick
-        c = hazard.last_clearance_ if getattr(hazard, "last_clearance_", None) is not None else None
         return SequencePlan(
             action=accels[0].copy(),
             cost=float(cost_),
@@ -281,7 +302,7 @@ class SequencePlanner:
             path=path,
             ticks_to_target=int(reach) + 1 if reach < self.horizon else None,
             capture_probability=float(-np.expm1(-captures)),
-            clearance=self._clearance_of(path, reach, hazard) if c is not None else math.inf,
+            clearance=self._clearance_of(path, reach, hazard),
             candidates=rounds * self.samples + len(fixed),
             rounds=rounds,
             rescored=rescored,
@@ -290,7 +311,7 @@ class SequencePlanner:
     def _rescore(self, pool, hazard, clock, started):
         """Re-score the best near candidates on the interaction-aware forecast, best first, within the budget
         (the module docstring, item 4)."""
-        if not hasattr(hazard, "rescore") or not any(item.near for item in pool):
+        if not any(item.near for item in pool):
             return pool[0], 0
         checked, rescored = [], 0
         for item in pool:
@@ -318,6 +339,5 @@ class SequencePlanner:
 
     def _clearance_of(self, path, reach, hazard) -> float:
         """The chosen path's smallest clearance to the model's swarm before it reaches the target (px)."""
-        hazard(path[:, None])
-        c = hazard.last_clearance_
+        c = hazard.clearance(path[:, None])
         return float(c[: int(reach) + 1].min()) if c is not None and len(c) else math.inf

@@ -55,24 +55,17 @@ BASE_SIGMA = 0.3
 """px of position error assumed even at lookahead 0 (the forecast's error is measured on top of it)."""
 
 
-RISK_DISCOUNT = {"dss": 0.99, "has": 0.995}
-"""Per-tick discount γ of the risk ahead (:func:`~attacker_planner.plan_cost.expected_captures`), by model.
-The plan is made again every tick, so the risk far ahead is one the attacker can still turn away from; γ^t
-is the weight of lookahead t. DSS prices an open-loop dash close to what it then meets (offline, medium/120:
-predicted P(caught) 0.70, caught 0.85), which is dearer than the dash it actually drives, re-planned every
-tick; with γ = 0.99 instead of 0.995 it waited less and was caught no more often (offline, docs/results).
-HAS prices the dash far lower already (predicted 0.20, caught 0.85); 0.99 made it slower (medium/240)."""
+DSS_DISCOUNT = 0.99
+HAS_DISCOUNT = 0.995
+"""Per-tick discount γ of the risk ahead (:func:`~attacker_planner.plan_cost.expected_captures`) with each
+model: the plan is made again every tick, so the risk far ahead is one the attacker can still turn away
+from; γ^t is the weight of lookahead t. Why the two differ: docs/results/LOG.md (2026-12-20)."""
 
-
-DEPARTURE_PX = {"dss": 5.0, "has": None}
-"""Where γ's lookahead starts, by model (:attr:`~attacker_planner.sequence.SequencePlanner.departure_px`):
-with a number, at the plan's departure, the first tick it is that many px nearer the target than the
-attacker is now, so that a risk counts less for each tick of approach before it, not for the ticks the plan
-holds first; None: at the plan's first tick. Counted from the first tick, "wait, then go" priced its dash
-γ^wait cheaper than "go now" did the same dash: DSS kept choosing to go later and, as the later came,
-chose to wait again (offline, medium/120, seed 24: it took up a plan that reached the target 113 times, at
-150-380 px out, and got there after 159.5 s; seeds 20-27 took 51.1-77.2 s with the departure, median 54.6,
-and 63.3-119.0 s without, median 76.8; docs/results). HAS's campaign ran with None; not measured with one."""
+DSS_DEPARTURE_PX = 5.0
+"""With DSS, γ's lookahead starts at the plan's departure, the first tick it is this many px nearer the target
+than the attacker is now (:attr:`~attacker_planner.sequence.SequencePlanner.departure_px`), so that holding
+first does not make a dash's risk cheaper; HAS counts from the plan's first tick. Evidence:
+docs/results/LOG.md (2026-12-21)."""
 
 
 def interaction_forecast(
@@ -137,8 +130,10 @@ class DSSSequence:
         """Measure the forecasts made earlier against the swarm observed at ``tick``."""
         self.audit.observe(tick, defender_pos)
 
-    def plan(self, world: Any, params: np.ndarray, waypoints: np.ndarray, current: int, clock: Callable | None):
+    def plan(self, world: Any, output: dict[str, Any], clock: Callable | None) -> SequencePlan:
+        """A plan against the estimate ``output`` (params, waypoints, current waypoint index)."""
         started = clock() if clock is not None else None
+        params, waypoints, current = output["params"].as_array(), output["waypoints"], output["current"]
         state = (world.tick, world.defender_pos, world.defender_vel, current, waypoints, params)
         defenders = self.forecast.positions(*state)
         fresh = min(self.fresh_ticks, len(defenders))
@@ -183,6 +178,7 @@ class HASSequence:
     c_prime: float
     reflex_ticks: int = 40
     members: MemberForecast = field(default_factory=ConstantVelocity)
+    stale_ticks: int = 120
     audit: ForecastAudit = field(init=False)
     reflex_audit: ForecastAudit = field(init=False)
     stale_: int = 0
@@ -203,11 +199,12 @@ class HASSequence:
         index = np.clip(np.arange(ahead, ahead + self.planner.horizon), 0, len(forecast) - 1)
         return forecast[index]
 
-    def plan(
-        self, world: Any, source_tick: int, forecast: np.ndarray, stale_ticks: int, clock: Callable | None
-    ) -> SequencePlan:
+    def plan(self, world: Any, output: dict[str, Any], clock: Callable | None) -> SequencePlan:
+        """A plan against the forecast ``output`` (its source tick and ellipses); one more than
+        ``stale_ticks`` old is counted, and used."""
         started = clock() if clock is not None else None
-        if world.tick - source_tick > stale_ticks:
+        source_tick, forecast = output["tick"], output["forecast"]
+        if world.tick - source_tick > self.stale_ticks:
             self.stale_ += 1
         ellipses = self.ellipses(world.tick, source_tick, forecast)
         self.audit.record(world.tick, ellipses)

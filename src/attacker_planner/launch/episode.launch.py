@@ -17,12 +17,13 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from attacker_planner.episode_graph import DEFAULT_PLANNER, PLANNERS, node_parameters
+from attacker_planner.episode_graph import node_parameters
+from attacker_planner.registry import DEFAULT_PLANNER, planners
 
 ARGUMENTS = {
     "scenario": ("medium", "easy, medium, hard or a YAML scenario file"),
     "defenders": ("60", "number of defenders"),
-    "planner": (DEFAULT_PLANNER, f"one of {', '.join(PLANNERS)}"),
+    "planner": (DEFAULT_PLANNER, f"one of {', '.join(planners())}"),
     "seed": ("0", "episode seed"),
     "record": ("", "record the episode to this rosbag2 (MCAP) output; empty: no recording"),
     "time_limit_s": ("300.0", "sim-time limit"),

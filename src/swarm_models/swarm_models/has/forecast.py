@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from statsmodels.tsa.arima.model import ARIMA
 
-from swarm_models.has.ellipse import Ellipse, chi2_scale, fit_ellipse
+from swarm_models.has.ellipse import PAPER_CONFIDENCE, Ellipse, chi2_scale, fit_ellipse
 
 PARAMETERS = Ellipse._fields
 ORDER_O = (2, 1, 3)
@@ -178,7 +178,7 @@ class EllipseForecaster:
     per future sample).
     """
 
-    confidence: float = 0.999955
+    confidence: float = PAPER_CONFIDENCE
     sample_every: int = 10
     window: int = 40
     min_samples: int = 30

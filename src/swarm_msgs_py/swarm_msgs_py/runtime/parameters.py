@@ -7,11 +7,13 @@ writes ``60`` for ``60.0``), the descriptor's range and its choices. Every failu
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
 from swarm_msgs_py.runtime.arguments import UsageError
+from swarm_msgs_py.settings import kind_of
 
 _TYPE_NAMES = {bool: "a boolean", int: "an integer", float: "a float", str: "a string", list: "a list"}
 
@@ -94,3 +96,16 @@ def coerce(spec: ParameterSpec, value: Any, node_name: str, source: str = "") ->
         if desc.to_value is not None and value > desc.to_value:
             raise fail()
     return value
+
+
+def specs_of(cls: type) -> tuple[ParameterSpec, ...]:
+    """The node parameters of a parameters dataclass (:mod:`swarm_msgs_py.settings`): one per field, with its
+    default, type, meaning, range and choices."""
+    out = []
+    for f in dataclasses.fields(cls):
+        meta = f.metadata
+        descriptor = ParameterDescriptor(
+            meta.get("description", ""), meta.get("low"), meta.get("high"), tuple(meta.get("choices", ()))
+        )
+        out.append(ParameterSpec(f.name, f.default, descriptor, kind_of(cls, f.name)))
+    return tuple(out)
