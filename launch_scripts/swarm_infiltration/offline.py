@@ -103,7 +103,9 @@ class OfflineEpisode:
         self.scenario = replace(self.scenario, max_accel=settings["max_accel"])
         self.observe_ticks = settings["observe_ticks"]
         extra = {"members": ExactMembers(self)} if self.exact_members else {}
-        self.decider = spec.build({**planner_defaults(), **self.planner_params}, self.seed, **extra)
+        values = {**planner_defaults(), **self.planner_params}
+        self.decider = spec.build(values, self.seed, **extra)
+        self.stale_ticks = values["stale_ticks"]  # a decision on an older model output is counted stale
         self.learns = spec.learns
         self.world_: World | None = None
         self.model_spec = spec.model_spec
@@ -176,7 +178,7 @@ class OfflineEpisode:
                 planner_s.append(spent)
                 planner_free = world.tick + max(1, math.ceil(self.charge(spent) * TICKS_PER_SECOND))
                 commands.append((planner_free - 1, np.asarray(accel, dtype=np.float64)))  # the next step's
-                if model is not None and world.tick - model["tick"] > self.decider.params.stale_ticks:
+                if model is not None and world.tick - model["tick"] > self.stale_ticks:
                     stale += 1
         return self._summary(world, model_s, planner_s, published, truth, stale)
 

@@ -37,7 +37,7 @@ from swarm_msgs_py.runtime import (
     message_type,
     run_node,
 )
-from swarm_msgs_py.runtime.parameters import specs_of
+from swarm_msgs_py.runtime.parameters import union_of
 from swarm_msgs_py.settings import live_settings
 from swarm_sim.admission import Episode
 from swarm_sim.views import path_cdr
@@ -66,12 +66,7 @@ def parameters() -> tuple[ParameterSpec, ...]:
             ),
         ),
     )
-    specs = {spec.name: spec for spec in common}
-    for entry in planners().values():
-        for spec in specs_of(entry.params_class):
-            if specs.setdefault(spec.name, spec) != spec:
-                raise ValueError(f"planner {entry.name!r} declares parameter {spec.name!r} unlike another planner")
-    return tuple(specs.values())
+    return union_of(common, planners().values(), "planner")
 
 
 def defaults() -> dict[str, object]:

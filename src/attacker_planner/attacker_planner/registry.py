@@ -11,10 +11,9 @@ import (a launch file reads it). Other packages add planners through the Python 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import metadata
 from typing import Any, Protocol
 
-from swarm_models.registry import ModelSpec, model, resolve
+from swarm_models.registry import ModelSpec, Registry, model, resolve
 
 ENTRY_POINT_GROUP = "swarm_infiltration.planners"
 
@@ -83,19 +82,10 @@ class PlannerSpec:
         return resolve(self.factory)(with_values(self.params_class, values), seed, **extra)
 
 
-PLANNERS: dict[str, PlannerSpec] = {}
+PLANNERS = Registry("planner", ENTRY_POINT_GROUP)
+register = PLANNERS.register
 DEFAULT_PLANNER = "dss1_cem"
 """What an episode uses unless told: the strongest planner of the committed campaign (docs/results)."""
-
-
-def register(spec: PlannerSpec) -> PlannerSpec:
-    """Add ``spec`` to :data:`PLANNERS` (a name may be registered once)."""
-    if spec.name in PLANNERS and PLANNERS[spec.name] != spec:
-        raise ValueError(f"planner {spec.name!r} is registered already")
-    PLANNERS[spec.name] = spec
-    return spec
-
-
 _P = "attacker_planner.planners:"
 _SEQUENCE_BASELINES = ("dss1", "naive_flee")
 register(PlannerSpec("naive", _P + "NaivePlanner", _P + "NaiveParams", None, "naive", "tab:gray", baseline=True))
@@ -119,22 +109,13 @@ for _name, _factory, _model, _label, _colour in (
             compared_with=_SEQUENCE_BASELINES,
         )
     )
-_plugins_loaded = False
 
 
 def planners() -> dict[str, PlannerSpec]:
     """Every registered planner, the entry-point group's included, by name."""
-    global _plugins_loaded
-    if not _plugins_loaded:
-        _plugins_loaded = True
-        for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
-            register(entry.load())
-    return PLANNERS
+    return PLANNERS.all()
 
 
 def planner(name: str) -> PlannerSpec:
     """The registered planner ``name``; a ValueError that lists the names otherwise."""
-    found = planners()
-    if name not in found:
-        raise ValueError(f"planner {name!r} is invalid: expected one of {', '.join(found)}")
-    return found[name]
+    return PLANNERS.get_spec(name)

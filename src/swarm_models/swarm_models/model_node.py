@@ -33,7 +33,7 @@ from swarm_msgs_py.runtime import (
     message_type,
     run_node,
 )
-from swarm_msgs_py.runtime.parameters import specs_of
+from swarm_msgs_py.runtime.parameters import union_of
 from swarm_sim.admission import Episode
 from swarm_sim.scenario import tick_stamp_ns
 
@@ -57,12 +57,7 @@ def parameters() -> tuple[ParameterSpec, ...]:
             ),
         ),
     )
-    specs = {spec.name: spec for spec in common}
-    for entry in models().values():
-        for spec in specs_of(entry.params_class):
-            if specs.setdefault(spec.name, spec) != spec:
-                raise ValueError(f"model {entry.name!r} declares parameter {spec.name!r} unlike another model")
-    return tuple(specs.values())
+    return union_of(common, models().values(), "model")
 
 
 class ModelNode(Node):

@@ -75,17 +75,41 @@ class ModelSpec:
 
 _ELLIPSES = ("/swarm_model/ellipses", "swarm_msgs/msg/EllipseForecast", "swarm_models.outputs:forecast_of")
 _ESTIMATE = ("/swarm_model/estimate", "swarm_msgs/msg/SwarmEstimate", "swarm_models.outputs:estimate_of")
-MODELS: dict[str, ModelSpec] = {}
 
 
-def register(spec: ModelSpec) -> ModelSpec:
-    """Add ``spec`` to :data:`MODELS` (a name may be registered once)."""
-    if spec.name in MODELS and MODELS[spec.name] != spec:
-        raise ValueError(f"model {spec.name!r} is registered already")
-    MODELS[spec.name] = spec
-    return spec
+class Registry(dict):
+    """Specs by name, with the entry-point group's plugins loaded on first lookup; ``what`` names the kind
+    in errors."""
+
+    def __init__(self, what: str, group: str) -> None:
+        super().__init__()
+        self.what, self.group, self.plugins_loaded = what, group, False
+
+    def register(self, spec: Any) -> Any:
+        """Add ``spec`` (a name may be registered once)."""
+        if spec.name in self and self[spec.name] != spec:
+            raise ValueError(f"{self.what} {spec.name!r} is registered already")
+        self[spec.name] = spec
+        return spec
+
+    def all(self) -> dict[str, Any]:
+        """Every registered spec, the entry-point group's included, by name."""
+        if not self.plugins_loaded:
+            self.plugins_loaded = True
+            for entry in metadata.entry_points(group=self.group):
+                self.register(entry.load())
+        return self
+
+    def get_spec(self, name: str) -> Any:
+        """The spec ``name``; a ValueError that lists the names otherwise."""
+        found = self.all()
+        if name not in found:
+            raise ValueError(f"{self.what} {name!r} is invalid: expected one of {', '.join(found)}")
+        return found[name]
 
 
+MODELS = Registry("model", ENTRY_POINT_GROUP)
+register = MODELS.register
 register(ModelSpec("has", "swarm_models.models:HASModel", "swarm_models.models:HASParams", *_ELLIPSES, "HAS"))
 register(
     ModelSpec(
@@ -107,22 +131,13 @@ register(
         ("separation_radius", "alignment_radius", "cohesion_radius"),
     )
 )
-_plugins_loaded = False
 
 
 def models() -> dict[str, ModelSpec]:
     """Every registered model, the entry-point group's included, by name."""
-    global _plugins_loaded
-    if not _plugins_loaded:
-        _plugins_loaded = True
-        for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
-            register(entry.load())
-    return MODELS
+    return MODELS.all()
 
 
 def model(name: str) -> ModelSpec:
     """The registered model ``name``; a ValueError that lists the names otherwise."""
-    found = models()
-    if name not in found:
-        raise ValueError(f"model {name!r} is invalid: expected one of {', '.join(found)}")
-    return found[name]
+    return MODELS.get_spec(name)

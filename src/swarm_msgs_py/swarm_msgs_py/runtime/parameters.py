@@ -109,3 +109,14 @@ def specs_of(cls: type) -> tuple[ParameterSpec, ...]:
         )
         out.append(ParameterSpec(f.name, f.default, descriptor, kind_of(cls, f.name)))
     return tuple(out)
+
+
+def union_of(common: tuple[ParameterSpec, ...], entries: Any, what: str) -> tuple[ParameterSpec, ...]:
+    """A node's parameters: ``common``, then the settings of every registered entry (a spec with
+    ``name`` and ``params_class``), one spec per name; two entries may share a name only with one spec."""
+    specs = {spec.name: spec for spec in common}
+    for entry in entries:
+        for spec in specs_of(entry.params_class):
+            if specs.setdefault(spec.name, spec) != spec:
+                raise ValueError(f"{what} {entry.name!r} declares parameter {spec.name!r} unlike another {what}")
+    return tuple(specs.values())
