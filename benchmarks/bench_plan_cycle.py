@@ -31,7 +31,7 @@ from timing import median_ms
 from attacker_planner.kinematics import sample_actions
 from attacker_planner.montecarlo import MonteCarloPlanner, score
 from attacker_planner.patrol_flow import PatrolFlow
-from attacker_planner.planner_node import DEFAULTS
+from attacker_planner.planner_node import defaults
 from attacker_planner.sequence import SequencePlanner
 from attacker_planner.sequence_models import ConstantVelocity, DSSSequence, HASSequence
 from attacker_planner.swarm_forecast import SwarmForecast
@@ -42,6 +42,7 @@ from swarm_sim.reference import tick_reference
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import reset, step
 
+DEFAULTS = defaults()
 REFLEX_TICKS = DEFAULTS["reflex_ticks"]
 ATTACKER = np.array([700.0, 520.0])
 VELOCITY = np.array([-1.0, 0.0])
@@ -166,11 +167,10 @@ def measure_sequence(scenario, n: int, budget_ms: float, cycles: int = 60) -> di
             t0 = time.perf_counter()
             sequence.observe(tick, world.defender_pos, world.defender_vel)
             if name == "DSS":
-                plan = sequence.plan(
-                    state, scenario.boids.as_array(), scenario.waypoint_array, world.waypoint_index, time.perf_counter
-                )
+                estimate = {"params": scenario.boids, "waypoints": scenario.waypoint_array}
+                plan = sequence.plan(state, {**estimate, "current": world.waypoint_index}, time.perf_counter)
             else:
-                plan = sequence.plan(state, source, forecast, 120, time.perf_counter)
+                plan = sequence.plan(state, {"tick": source, "forecast": forecast}, time.perf_counter)
             times.append((time.perf_counter() - t0) * 1e3)
             candidates.append(plan.candidates)
         warm = np.array(times[5:])  # the first cycles compile nothing but fill the forecast

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from attacker_planner.episode_graph import PLANNERS
+from attacker_planner.registry import planners
 from swarm_infiltration.offline import OfflineEpisode
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario
@@ -104,7 +104,9 @@ def main() -> None:
     parser.add_argument("--scenarios", type=int, default=20, help="random scenarios (20)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first random scenario (0)")
     parser.add_argument("--defenders", type=int, default=120)
-    parser.add_argument("--planners", nargs="+", choices=PLANNERS, default=["has_cem", "dss1_cem", "naive_flee"])
+    parser.add_argument(
+        "--planners", nargs="+", choices=tuple(planners()), default=["has_cem", "dss1_cem", "naive_flee"]
+    )
     parser.add_argument("--builtins", nargs="*", default=["medium", "hard"])
     parser.add_argument("--time-limit-s", type=float, default=300.0)
     parser.add_argument("--jobs", type=int, default=1, help="episodes at once (each uses one core)")

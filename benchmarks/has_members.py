@@ -34,7 +34,7 @@ import numpy as np
 from scipy.stats import fisher_exact
 
 from attacker_planner.patrol_flow import PatrolFlow
-from attacker_planner.planner_node import DEFAULTS as PLANNER_DEFAULTS
+from attacker_planner.planner_node import defaults as planner_defaults
 from attacker_planner.sequence_models import ConstantVelocity
 from swarm_infiltration.member_error import attacker_pull, member_errors
 from swarm_infiltration.offline import OfflineEpisode
@@ -59,7 +59,7 @@ def play(job: tuple[str, int, int, str, float, float, int]) -> dict[str, Any]:
         "has_cem",
         seed=seed,
         time_limit_s=limit,
-        has_budget_ms=budget_ms,
+        model_params={"budget_ms": budget_ms},
         exact_members=VARIANTS[variant][1],
         planner_params={"reflex_ticks": reflex_ticks, "reflex_forecast": VARIANTS[variant][0]},
     ).run()
@@ -163,7 +163,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--time-limit-s", type=float, default=300.0)
     parser.add_argument("--has-budget-ms", type=float, default=100.0, help="HAS's update budget (100)")
-    reflex = PLANNER_DEFAULTS["reflex_ticks"]
+    reflex = planner_defaults()["reflex_ticks"]
     parser.add_argument(
         "--reflex-ticks", type=int, default=reflex, help=f"ticks of the members forecast (the planner's {reflex})"
     )
