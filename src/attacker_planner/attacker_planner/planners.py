@@ -11,6 +11,7 @@ node's parameters are derived; the fields marked live can change while it runs (
 from __future__ import annotations
 
 import dataclasses
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -118,7 +119,7 @@ def warm_up_world() -> WorldArrays:
     return WorldArrays(0, 0, defenders, np.zeros((2, 2)), WARM_UP_ATTACKER, np.zeros(2), WARM_UP_TARGET, 10.0, 6.0)
 
 
-class BasePlanner:
+class BasePlanner(ABC):
     """What every planner has: its settings, counters for /diagnostics and, by default, nothing to learn,
     warm up, show or report."""
 
@@ -131,14 +132,16 @@ class BasePlanner:
 
     def warm_up(self) -> None:
         """Compile (or load) the rollout kernels before the episode, so that the first plan is not late."""
+        return None  # a planner without kernels has nothing to compile
 
     def observe(self, world: Any) -> None:
         """Every admitted state, whether planned from or not."""
+        return None  # a planner that learns nothing from states
 
+    @abstractmethod
     def plan(self, world: Any, output: dict[str, Any] | None, clock: Clock) -> np.ndarray:
         """The acceleration for ``world`` given the newest model output (None before the first), within the
         planner's budget on ``clock`` (None: unbounded, deterministic)."""
-        raise NotImplementedError
 
     def planned_path(self, world: Any) -> np.ndarray | None:
         """The attacker's positions (T, 2) on the plan chosen last from ``world``; None without one."""
@@ -155,7 +158,8 @@ class BasePlanner:
         self._retune()
 
     def _retune(self) -> None:
-        pass
+        """Hand a tuned setting to the search; a planner whose settings are read at each plan has none."""
+        return None
 
 
 def clipped_naive(world: Any, magnitude: float) -> np.ndarray:
@@ -201,8 +205,9 @@ class PaperPlanner(BasePlanner):
         self.last_action = self._search(world, output).action
         return self.last_action
 
+    @abstractmethod
     def _search(self, world: Any, output: dict[str, Any]) -> Any:
-        raise NotImplementedError
+        """The Monte Carlo plan on this model's output (paper 3.3)."""
 
     def planned_path(self, world: Any) -> np.ndarray | None:
         """The last constant action rolled out over the horizon (paper 3.3)."""
@@ -222,6 +227,7 @@ class PaperHAS(PaperPlanner):
         self.mc.plan_has(WARM_UP_ATTACKER, np.zeros(2), WARM_UP_TARGET, 10.0, ellipses)
 
     def _search(self, world: Any, output: dict[str, Any]) -> Any:
+        """The Monte Carlo plan on this model's output (paper 3.3)."""
         ahead = world.tick - output["tick"]  # the forecast starts at its source tick
         forecast = output["forecast"]
         index = np.clip(np.arange(ahead, ahead + self.params.horizon), 0, len(forecast) - 1)
@@ -244,6 +250,7 @@ class PaperDSS(PaperPlanner):
         self.mc.plan_dss(WARM_UP_ATTACKER, np.zeros(2), WARM_UP_TARGET, 10.0, swarm, 6.0)
 
     def _search(self, world: Any, output: dict[str, Any]) -> Any:
+        """The Monte Carlo plan on this model's output (paper 3.3)."""
         defenders = self.swarm.positions(
             world.tick,
             world.defender_pos,
@@ -287,8 +294,9 @@ class SequenceSearch(BasePlanner):
             departure_px=self.departure_px,
         )
 
+    @abstractmethod
     def _sequence(self) -> DSSSequence | HASSequence:
-        raise NotImplementedError
+        """A fresh search state on this model's forecast."""
 
     def _retune(self) -> None:
         planner, p = self.sequence.planner, self.params
@@ -300,8 +308,9 @@ class SequenceSearch(BasePlanner):
         self.sequence.plan(warm_up_world(), self._warm_up_output(), None)
         self.sequence = self._sequence()  # a fresh search state
 
+    @abstractmethod
     def _warm_up_output(self) -> dict[str, Any]:
-        raise NotImplementedError
+        """A model output for the warm-up world."""
 
     def observe(self, world: Any) -> None:
         self.sequence.observe(world.tick, world.defender_pos, world.defender_vel)
@@ -344,6 +353,7 @@ class SequenceDSS(SequenceSearch):
         return DSSSequence(self._planner(), p.interaction, p.interaction_ticks, p.reanchor_ticks)
 
     def _warm_up_output(self) -> dict[str, Any]:
+        """A model output for the warm-up world."""
         return {"tick": 0, "params": BoidsParams(), "waypoints": WARM_UP_TARGET[None], "current": 0}
 
 
@@ -369,6 +379,7 @@ class SequenceHAS(SequenceSearch):
         )
 
     def _warm_up_output(self) -> dict[str, Any]:
+        """A model output for the warm-up world."""
         return {"tick": 0, "forecast": np.tile([530.0, 500.0, 20.0, 10.0, 0.0], (10, 1))}
 
     def diagnostics(self) -> dict[str, Any]:
