@@ -7,6 +7,7 @@ import csv
 import json
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -28,6 +29,7 @@ from swarm_infiltration.campaign import (
     success_interval,
     welch_p,
 )
+from swarm_infiltration.campaign_spec import CampaignSpecError, Series, load_campaign
 from swarm_infiltration.plots import FIGURES, plot
 from swarm_infiltration.sweep import (
     COLUMNS,
@@ -160,11 +162,51 @@ def test_table_and_learning_curves_from_results(tmp_path):
 
 def test_plot_writes_every_figure_and_the_table(tmp_path):
     written = plot(synthetic_rows(tmp_path))
-    assert {p.name for p in written} == {*FIGURES.values(), "results.md"}
+    assert {p.name for p in written} == {*FIGURES.values(), "results.md", "README.md"}
     for name in FIGURES.values():
         data = (tmp_path / name).read_bytes()
         assert data.startswith(PNG_MAGIC) and len(data) > 10_000
     assert "| medium | 60 | dss1 |" in (tmp_path / "results.md").read_text()
+    page = (tmp_path / "README.md").read_text()
+    # one row per series: medium/60 and hard/60 cells, then all; dss1 reached on seeds 0, 2, 4 of 0-5 per cell
+    assert "| dss1 | 3/6, 62.0 s | 3/6, 62.0 s | 6/12, 62.0 s | unrecorded |" in page
+    assert "LOG.md" not in page  # no log in this folder to link
+
+
+def test_a_campaign_file_gives_series_and_the_command_line_overrides_it(tmp_path):
+    path = tmp_path / "campaign.yaml"
+    path.write_text(
+        "scenarios: [hard]\ndefenders: [120]\nrepeats: 2\nseed: 5\ntime_limit_s: 90\n"
+        "planner_params: {threads: 1}\n"
+        "series:\n  - planner: dss1_cem\n  - planner: dss1_cem\n    planner_params: {budget_ms: 36}\n"
+    )
+    spec = load_campaign(path)
+    assert spec.options == {"scenarios": ["hard"], "defenders": [120], "repeats": 2, "seed": 5, "time_limit_s": 90.0}
+    assert spec.series == (
+        Series("dss1_cem", planner_params=("threads:=1",)),
+        Series("dss1_cem", planner_params=("budget_ms:=36", "threads:=1")),
+    )
+    specs = plan_episodes(["hard"], [120], spec.series, 2, 5)
+    assert [s.key for s in specs[:2]] == [
+        "hard/120/dss1_cem[planner.threads=1]/5",
+        "hard/120/dss1_cem[planner.budget_ms=36,planner.threads=1]/5",
+    ]
+    assert specs[1].params == {"planner": {"budget_ms": 36, "threads": 1}}
+
+
+def test_bad_campaign_files_are_one_line_errors(tmp_path):
+    for text, needle in [
+        ("repeat: 3", "unknown key 'repeat'"),
+        ("planners: [dqn]", "planner 'dqn' is not a planner"),
+        ("defenders: [0]", "expected a list of positive integers"),
+        ("series: [{planner: naive, planer_params: {}}]", "series[0] has unknown key 'planer_params'"),
+        ("planners: [naive]\nseries: []", "not both"),
+        ("[1, 2", "not YAML"),
+    ]:
+        path = tmp_path / "campaign.yaml"
+        path.write_text(text)
+        with pytest.raises(CampaignSpecError, match=re.escape(needle)):
+            load_campaign(path)
 
 
 def test_bad_sweep_and_plot_arguments_exit_2(tmp_path):
@@ -172,6 +214,8 @@ def test_bad_sweep_and_plot_arguments_exit_2(tmp_path):
         (["sweep", "--out", str(tmp_path), "--scenarios", "nowhere"], "--scenarios"),
         (["sweep", "--out", str(tmp_path), "--planners", "dqn"], "invalid choice: 'dqn'"),
         (["sweep", "--out", str(tmp_path), "--repeats", "0"], "--repeats"),
+        (["sweep", "--out", str(tmp_path), "--campaign", str(tmp_path / "none.yaml")], "cannot be read"),
+        (["sweep", "--out", str(tmp_path), "--planners", "naive", "--planner-param", "bogus:=1"], "no parameter"),
         (["plot", str(tmp_path / "missing")], "has no results.csv"),
     ]:
         proc = cli(args)

@@ -108,6 +108,22 @@ class Config:
     def values(self, column: str) -> list[float]:
         return [r[column] for r in self.rows if r[column] is not None]
 
+    @property
+    def code(self) -> str:
+        """The commits that ran this series' episodes (short; ``unrecorded`` for rows from before provenance)."""
+        return ", ".join(sorted({short_commit(r.get("commit") or "") for r in self.rows}))
+
+
+def short_commit(commit: str) -> str:
+    """A results row's ``commit`` as a table shows it: 7 hex digits (and ``+dirty``), the installed version as
+    recorded, ``unrecorded`` where the row predates provenance."""
+    if not commit:
+        return "unrecorded"
+    head, dirty, _ = commit.partition("+dirty")
+    if len(head) == 40 and all(c in "0123456789abcdef" for c in head):
+        return head[:7] + dirty
+    return commit
+
 
 def scenario_order(name: str) -> tuple[int, str]:
     """Built-in scenarios by difficulty, then scenario files by name."""
@@ -173,8 +189,8 @@ def markdown_table(configs: dict[tuple[str, int, str], Config]) -> str:
     lines = [
         "| scenario | defenders | planner | episodes | success [99 % CI] | paper success | p vs naive "
         "| time to target s, mean ± 99 % CI (successes) | paper time | p vs naive "
-        "| time after learning s | decisions/s | planner ms/cycle | model ms/iteration | tick overruns |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| time after learning s | decisions/s | planner ms/cycle | model ms/iteration | tick overruns | code |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for (scenario, defenders, planner), cfg in configs.items():
         naive = baseline_of(configs, scenario, defenders)
@@ -200,9 +216,32 @@ def markdown_table(configs: dict[tuple[str, int, str], Config]) -> str:
             f"| {_mean_ci(times)} | {paper_time} "
             f"| {_p(welch_p(times, naive_times), time_gap) if vs_naive else ''} "
             f"| {_mean_ci(cfg.values('time_after_learning_s'))} | {_fmt(decisions)} | {_fmt(planner_ms, 2)} "
-            f"| {_fmt(model_ms, 2)} | {int(sum(cfg.values('tick_overruns')))} |"
+            f"| {_fmt(model_ms, 2)} | {int(sum(cfg.values('tick_overruns')))} | {cfg.code} |"
         )
     return "\n".join(lines)
+
+
+def summary_table(configs: dict[tuple[str, int, str], Config]) -> str:
+    """One row per series: successes and median time to target in each (scenario, defenders) cell and over all
+    of them, and the code that ran it."""
+    cells = list(dict.fromkeys((scenario, defenders) for scenario, defenders, _ in configs))
+    series = list(dict.fromkeys(name for _, _, name in configs))
+    lines = [
+        "| series | " + " | ".join(f"{s}/{d}" for s, d in cells) + " | all | code |",
+        "|---|" + "---|" * (len(cells) + 2),
+    ]
+    for name in series:
+        mine = [configs.get((s, d, name)) for s, d in cells]
+        present = [cfg for cfg in mine if cfg is not None]
+        pooled = Config("all", 0, name, [r for cfg in present for r in cfg.rows])
+        entries = [_success_median(cfg) if cfg is not None else "–" for cfg in mine]
+        lines.append(f"| {name} | {' | '.join(entries)} | {_success_median(pooled)} | {pooled.code} |")
+    return "\n".join(lines)
+
+
+def _success_median(cfg: Config) -> str:
+    times = cfg.values("time_to_target_s")
+    return f"{cfg.successes}/{cfg.n}" + (f", {np.median(times):.1f} s" if times else "")
 
 
 def paired(ours: Config, other: Config) -> tuple[Config, Config]:

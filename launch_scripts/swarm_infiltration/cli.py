@@ -4,8 +4,9 @@
                            [--seed N] [--record FILE] [--rate-hz R] [--time-limit-s T] [--respawn] [--json]
     swarm-infiltration replay FILE [--rate R]
     swarm-infiltration report FILE [--json] [--png OUT]
-    swarm-infiltration sweep --out DIR [--scenarios ...] [--defenders ...] [--planners ...] [--repeats N]
-                             [--seed N] [--concurrency N | --ray-address ADDR] [--keep-recordings]
+    swarm-infiltration sweep --out DIR [--campaign FILE] [--scenarios ...] [--defenders ...] [--planners ...]
+                             [--repeats N] [--seed N] [--concurrency N | --ray-address ADDR] [--keep-recordings]
+                             [--sim-param|--model-param|--planner-param NAME:=VALUE ...]
     swarm-infiltration plot DIR
     swarm-infiltration scenario (--random [--seed S] | easy|medium|hard|FILE) [--out FILE]
 
@@ -149,13 +150,14 @@ def parser() -> argparse.ArgumentParser:
     tracer.add_argument("--json", action="store_true")
     sweep = sub.add_parser("sweep", help="run a campaign of episodes; resumable (paper 4.2)")
     sweep.add_argument("--out", type=Path, required=True, help="results folder (resumed when it exists)")
-    sweep.add_argument("--scenarios", nargs="+", default=["medium", "hard"], metavar="SCENARIO")
-    sweep.add_argument("--defenders", nargs="+", type=_positive(int), default=[60, 120, 240], metavar="N")
-    sweep.add_argument("--planners", nargs="+", choices=tuple(planners()), default=list(planners()), metavar="PLANNER")
-    sweep.add_argument("--repeats", type=_positive(int), default=30, help="episodes per configuration (30)")
-    sweep.add_argument("--seed", type=_positive(int), default=0, help="seed of the first repeat (0)")
-    sweep.add_argument("--rate-hz", type=_positive(float), default=60.0, help="simulator ticks per second (60)")
-    sweep.add_argument("--time-limit-s", type=_positive(float), default=300.0, help="sim-time limit (300)")
+    sweep.add_argument("--campaign", type=Path, metavar="FILE", help="a campaign spec file (YAML); options override it")
+    sweep.add_argument("--scenarios", nargs="+", metavar="SCENARIO", help="(medium hard)")
+    sweep.add_argument("--defenders", nargs="+", type=_positive(int), metavar="N", help="(60 120 240)")
+    sweep.add_argument("--planners", nargs="+", choices=tuple(planners()), metavar="PLANNER", help="(all)")
+    sweep.add_argument("--repeats", type=_positive(int), help="episodes per configuration (30)")
+    sweep.add_argument("--seed", type=_positive(int), help="seed of the first repeat (0)")
+    sweep.add_argument("--rate-hz", type=_positive(float), help="simulator ticks per second (60)")
+    sweep.add_argument("--time-limit-s", type=_positive(float), help="sim-time limit (300)")
     sweep.add_argument("--concurrency", type=_positive(int), default=1, help="episodes at once, locally (1)")
     sweep.add_argument("--ray-address", metavar="ADDR", help="run the episodes as tasks on this Ray cluster")
     sweep.add_argument("--cpus-per-episode", type=_positive(float), default=1.0, help="Ray CPUs per task (1)")
@@ -231,13 +233,30 @@ def run_command(args: argparse.Namespace) -> int:
 
 
 def sweep_command(args: argparse.Namespace) -> int:
-    for scenario in args.scenarios:
+    from swarm_infiltration import sweep as sweeping
+    from swarm_infiltration.campaign_spec import (
+        DEFAULTS,
+        OPTIONS,
+        CampaignSpec,
+        CampaignSpecError,
+        Series,
+        load_campaign,
+    )
+
+    try:
+        spec = load_campaign(args.campaign) if args.campaign else CampaignSpec({}, ())
+    except CampaignSpecError as exc:
+        print(f"swarm-infiltration sweep: error: --campaign {exc}", file=sys.stderr)
+        return 2
+    given = {key: getattr(args, key) for key in OPTIONS if getattr(args, key) is not None}
+    options = {**DEFAULTS, **spec.options, **given}
+    for scenario in options["scenarios"]:
         try:
             load_scenario(scenario)
         except ScenarioError as exc:
             print(f"swarm-infiltration sweep: error: --scenarios: {exc}", file=sys.stderr)
             return 2
-    if args.repeats == 0 or args.concurrency == 0 or 0 in args.defenders:
+    if options["repeats"] == 0 or args.concurrency == 0 or 0 in options["defenders"]:
         print("swarm-infiltration sweep: error: --repeats, --concurrency and --defenders must be >= 1", file=sys.stderr)
         return 2
     if args.ray_address:
@@ -249,25 +268,23 @@ def sweep_command(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 2
-    from swarm_infiltration import sweep as sweeping
-
-    params = {"sim": args.sim_param, "model": args.model_param, "planner": args.planner_param}
+    chosen = [Series(name) for name in args.planners] if args.planners else list(spec.series)
+    extra = (tuple(args.sim_param), tuple(args.model_param), tuple(args.planner_param))
+    series = [s.with_params(*extra) for s in chosen or [Series(name) for name in planners()]]
     try:
-        sweeping.check_params(params)
+        for one in series:
+            sweeping.check_params(one.params)
     except ValueError as exc:
         print(f"swarm-infiltration sweep: error: {exc}", file=sys.stderr)
         return 2
     specs = sweeping.plan_episodes(
-        args.scenarios,
-        args.defenders,
-        args.planners,
-        args.repeats,
-        args.seed,
-        rate_hz=args.rate_hz,
-        time_limit_s=args.time_limit_s,
-        sim_params=tuple(args.sim_param),
-        model_params=tuple(args.model_param),
-        planner_params=tuple(args.planner_param),
+        options["scenarios"],
+        options["defenders"],
+        series,
+        options["repeats"],
+        options["seed"],
+        rate_hz=options["rate_hz"],
+        time_limit_s=options["time_limit_s"],
     )
     received: list[int] = []
 

@@ -39,6 +39,7 @@ from tqdm import tqdm
 
 from attacker_planner.episode_graph import START_TIMEOUT_S, observe_ticks
 from attacker_planner.registry import planner as planner_spec
+from swarm_infiltration.campaign_spec import Series
 from swarm_infiltration.recording import read_recording, report
 from swarm_models.dss import VARIANTS
 from swarm_models.quality import LEAD_SECONDS
@@ -150,7 +151,7 @@ def check_params(params: dict[str, list[str]]) -> None:
             name = item.partition(":=")[0]
             if name not in declared[node]:
                 raise ValueError(
-                    f"--{node}-param {item!r}: the {node} node has no parameter {name!r}; it has "
+                    f"{node} parameter {item!r}: the {node} node has no parameter {name!r}; it has "
                     f"{', '.join(declared[node])}"
                 )
 
@@ -178,15 +179,32 @@ def provenance() -> str:
 
 
 def plan_episodes(
-    scenarios: Iterable[str], defenders: Iterable[int], planners: Iterable[str], repeats: int, seed: int, **common: Any
+    scenarios: Iterable[str],
+    defenders: Iterable[int],
+    series: Iterable[Series | str],
+    repeats: int,
+    seed: int,
+    **common: Any,
 ) -> list[EpisodeSpec]:
-    """The campaign in run order: repeat-major, so a campaign cut short still covers every configuration."""
+    """The campaign in run order: repeat-major, so a campaign cut short still covers every configuration. A
+    series is a planner's name or a :class:`Series` with its parameters."""
+    chosen = [s if isinstance(s, Series) else Series(s) for s in series]
     return [
-        EpisodeSpec(scenario, n, planner, r, seed + r, **common)
+        EpisodeSpec(
+            scenario,
+            n,
+            s.planner,
+            r,
+            seed + r,
+            sim_params=s.sim_params,
+            model_params=s.model_params,
+            planner_params=s.planner_params,
+            **common,
+        )
         for r in range(repeats)
         for scenario in scenarios
         for n in defenders
-        for planner in planners
+        for s in chosen
     ]
 
 
