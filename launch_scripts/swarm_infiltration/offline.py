@@ -83,7 +83,7 @@ class OfflineEpisode:
     search): the seen defenders' forecast over the planner's reflex ticks is the true defender-only
     simulation from the true state (:class:`ExactMembers`) instead of the one the ``reflex_forecast``
     parameter names; it measures what HAS's plans lack, not what an attacker can know
-    (``benchmarks/has_members.py``, docs/results).
+    (``benchmarks/has_members.py``; docs/results/LOG.md).
     """
 
     scenario: Scenario

@@ -20,8 +20,7 @@ The history is the last ``memory_ticks`` observed ticks (fewer for a swarm too l
 gathered a share per tick over ``fit_ticks`` ticks, and the tree rebuilt on the last (the previous fit
 serves meanwhile). Until the first fit, and for ticks beyond those it learned, the flow is constant
 velocity (:func:`~attacker_planner.plan_cost.extrapolate`). Pure numpy and scipy, deterministic for a
-seed. Measured (``tests/test_patrol_flow.py``, ``benchmarks/has_members.py``, docs/results): 2-5 times
-closer than constant velocity after 30-60 ticks, 2-3 times after 5-20, on the built-in and on random swarms.
+seed. How close it comes: docs/evidence.md.
 """
 
 from __future__ import annotations

@@ -7,13 +7,10 @@ E = Σ_t γ^t·λ_t / τ over the ticks before the target, priced as ``failure_c
 being caught at least once, times what being caught costs). λ_t is the model's capture intensity at tick t
 (-log of the chance of not being caught then); τ (``encounter_ticks``) is how many consecutive ticks one
 encounter lasts: the forecast's error persists from one tick to the next (it is one simulated future, off by
-a drift), so the ticks of one near pass are not independent chances to be caught, and summing them as such
-made every way through a dense swarm look certain death (P(caught) 0.95 and more for every plan at 240
-defenders, waiting included, so that the ranking no longer meant anything). E is never less than the
-likeliest tick's γ^t·λ_t: a pass shorter than τ ticks is one whole encounter, not a fraction of one (the
-chance of being caught on the way is at least that of being caught at any one tick: 3 ticks at a predicted
-clearance of 5.1 px with r = 6 and σ = 1 px are P(caught) 0.40 by the sum alone, 0.82 with the floor). The
-per-tick intensity comes from the model:
+a drift), so the ticks of one near pass are not independent chances to be caught (summed as such, every way
+through a dense swarm looked certain death; docs/evidence.md). E is never less than the likeliest tick's
+γ^t·λ_t: a pass shorter than τ ticks is one whole encounter, not a fraction of one. The per-tick intensity
+comes from the model:
 
 - DSS (:class:`DefenderHazard`): clearance c_t to the nearest forecast defender (read out to
   r + :data:`CLEARANCE_TAIL`·σ_t, at least 80 px, beyond which λ_t is nil); with σ_t the forecast's
@@ -48,13 +45,9 @@ TOP_SPEED = 2.2
 """px per tick of an attacker at full speed (two moves of limit(v, 1) + 0.1 per tick)."""
 
 CLEARANCE_TAIL = 5.0
-"""σ beyond the capture radius out to which DSS reads a clearance: there λ = -log Φ(5) = 2.9e-7 per tick, so
-the cap changes no price. A fixed 80 px cap did where σ is large: on a random swarm at 240 defenders the
-forecast's error 4 s ahead was about 100 px, every plan's far ticks were read at 80 px whether it stayed
-near the swarm or fled it, all were priced alike (P(caught) 0.31), and the attacker crept towards the
-target with the swarm coming until no way out was left (offline, random-14, captured 4 of 4 seeds; with
-the tail 1 of 4; docs/generalization.md). The cap stays 80 px while σ <= 14.8 px: in every plan cycle of
-two offline hard/240 episodes, in 7-39 % of those of four on medium (docs/results)."""
+"""σ beyond the capture radius out to which DSS reads a clearance (at least 80 px): there λ = -log Φ(5) =
+2.9e-7 per tick, so the read-out distance changes no price, where a fixed cap priced every far tick alike once
+the forecast's error grew. Evidence: docs/evidence.md."""
 
 
 def clearance_hazard(c: np.ndarray, capture_radius: float, sigma: np.ndarray) -> np.ndarray:

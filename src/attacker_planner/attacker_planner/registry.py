@@ -85,7 +85,7 @@ class PlannerSpec:
 PLANNERS = Registry("planner", ENTRY_POINT_GROUP)
 register = PLANNERS.register
 DEFAULT_PLANNER = "dss1_cem"
-"""What an episode uses unless told: the strongest planner of the committed campaign (docs/results)."""
+"""What an episode uses unless told: the strongest planner of the committed campaign (docs/results/README.md)."""
 _P = "attacker_planner.planners:"
 _SEQUENCE_BASELINES = ("dss1", "naive_flee")
 register(PlannerSpec("naive", _P + "NaivePlanner", _P + "NaiveParams", None, "naive", "tab:gray", baseline=True))

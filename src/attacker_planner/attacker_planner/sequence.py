@@ -1,5 +1,5 @@
-"""The sequence planner (``search:=cem``): plans that can wait, weave and time their way through the swarm
-(beyond the paper's constant-action Monte Carlo, section 3.3, which stays as ``search:=paper``).
+"""The sequence planner (planners ``*_cem``): plans that can wait, weave and time their way through the swarm
+(beyond the paper's constant-action Monte Carlo, section 3.3, which stays as ``has``, ``dss1`` and ``dss3``).
 
 A plan is K velocity commands held for the segments of ``durations`` (short first, longer later), tracked
 with the attacker's real kinematics (:mod:`attacker_planner.tracking`): a zero command brakes and holds a

@@ -59,13 +59,12 @@ DSS_DISCOUNT = 0.99
 HAS_DISCOUNT = 0.995
 """Per-tick discount γ of the risk ahead (:func:`~attacker_planner.plan_cost.expected_captures`) with each
 model: the plan is made again every tick, so the risk far ahead is one the attacker can still turn away
-from; γ^t is the weight of lookahead t. Why the two differ: docs/results/LOG.md (2026-12-20)."""
+from; γ^t is the weight of lookahead t. Why the two differ: docs/evidence.md."""
 
 DSS_DEPARTURE_PX = 5.0
 """With DSS, γ's lookahead starts at the plan's departure, the first tick it is this many px nearer the target
 than the attacker is now (:attr:`~attacker_planner.sequence.SequencePlanner.departure_px`), so that holding
-first does not make a dash's risk cheaper; HAS counts from the plan's first tick. Evidence:
-docs/results/LOG.md (2026-12-21)."""
+first does not make a dash's risk cheaper; HAS counts from the plan's first tick. Evidence: docs/evidence.md."""
 
 
 def interaction_forecast(

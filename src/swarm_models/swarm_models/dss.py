@@ -148,7 +148,7 @@ class ParameterLearner:
         that defender's target. The V is steeper below the truth than above it, so the targets scatter
         further above it: the estimate steps ``rate`` of the way to the defenders' mean target, but pulled by
         at most ``max_pull`` (in the parameter's units), which makes it settle on the median target rather
-        than the mean (measured on medium, 100 defenders, 20 seeds: +1.4 % from r_s instead of +9 %).
+        than the mean (docs/evidence.md).
         """
         best = x[np.argmin(errors.mean(axis=1))]
         near = np.argsort(np.abs(x - best))[: self.local_draws]
@@ -208,10 +208,8 @@ class DriveTarget:
     of itself, the two points a step away from it along one axis (x and y in turn) and the anchor best
     predicts the observed positions (e ticks simulated with the current parameter estimates, one batch of four
     worlds); the step grows by half after a move and halves after none, within ``step_bounds_px``. So it walks to
-    the corner the defenders steer to, and jumps with the anchor when they turn to their next waypoint.
-    Measured on medium, 100 defenders, true parameters (tests/test_dss.py): over 200 iterations the target
-    lies a median 20 px from the true waypoint, the anchor 81 px; simulations steering to them end 1.6 and
-    4.2 px per defender from the observed swarm after 20 ticks.
+    the corner the defenders steer to, and jumps with the anchor when they turn to their next waypoint (how
+    near it comes: docs/evidence.md).
     """
 
     step_bounds_px: tuple[float, float] = (2.5, 80.0)
@@ -303,10 +301,10 @@ class DSSModel:
 
         A window in which the swarm turns to its next waypoint is one that a single drive target cannot
         explain. r_s and r_c change the simulated positions by a few pixels and are learned from every window;
-        r_a changes them by 0.1-0.3 px in e = 20 ticks, less than those windows' model error, and pulled the
-        estimate 16-20 % above the truth. So with the drive target a selective variant (DSS-3) learns only from
-        the windows whose drive-target error is at most the median of the last ``WINDOWS_REMEMBERED``. With the
-        inferred waypoints every window is learned from (DSS-3's r_a then ends within 6 % on seeds 0-9).
+        r_a changes them by less than those windows' model error, which pulls its estimate above the truth. So
+        with the drive target a selective variant (DSS-3) learns only from the windows whose drive-target error
+        is at most the median of the last ``WINDOWS_REMEMBERED``; with the inferred waypoints every window is
+        learned from (docs/evidence.md).
         """
         if not self.ready() or not self.states_:
             return False

@@ -15,8 +15,8 @@ Real time is the point, so statsmodels' ARIMA is driven incrementally:
 A fit or forecast that fails, or gives non-finite values, is counted and falls back to the series' last good
 model or, with none, to a constant-velocity forecast; it never raises.
 
-Real time on any swarm. A cold fit (the optimizer from scratch: up to seconds on two busy cores, where a
-warm refit takes tens of milliseconds) happens only while the model warms up, one per update: the active
+Real time on any swarm. A cold fit (the optimizer from scratch: far slower than a warm refit,
+docs/evidence.md) happens only while the model warms up, one per update: the active
 order of every series first, then the other one. Until its active order is fitted a series forecasts at
 constant velocity, and until its other order is fitted the switch rule keeps l1 (counted as ``deferred_``);
 so after ten updates, long before the observation phase ends, no update waits for a cold fit. An update
