@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 import websockets
 
-from swarm_infiltration.animate import render_animation
-from swarm_infiltration.recording import read_recording
+from swarm_infiltration.recording.animate import render_animation
+from swarm_infiltration.recording.bag import read_recording
 
 CLI = str(Path(sys.executable).parent / "swarm-infiltration")
 MODES = ("no view", "--live, no client", "--live, client on all")

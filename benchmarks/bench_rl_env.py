@@ -16,7 +16,7 @@ from functools import partial
 import gymnasium as gym
 import numpy as np
 
-from swarm_infiltration.rl_env import ENV_ID, SwarmInfiltrationEnv, SwarmInfiltrationVectorEnv
+from swarm_infiltration.rl.env import ENV_ID, SwarmInfiltrationEnv, SwarmInfiltrationVectorEnv
 
 
 def rate(env, steps: int, batch: int) -> float:

@@ -10,7 +10,7 @@ baseline is the same episode without a fault, run first in the same process; the
 fault's worst jitter over the baseline's.
 
 Faults: a hostile peer publishing 30 rounds a second of malformed and out-of-episode messages of every type
-the nodes take in (:mod:`swarm_infiltration.hostile`); SIGKILL of the model, the planner and the recorder at a
+the nodes take in (:mod:`swarm_infiltration.faults.hostile`); SIGKILL of the model, the planner and the recorder at a
 random time after the observation phase; SIGSTOP of the planner and of the model for ``--stop-s`` seconds,
 then SIGCONT; one busy process per core beside the episode (lowest priority is *not* asked for). Files:
 zero-length, random-byte, MCAP-magic-then-random and cut recordings into ``report`` and ``replay``, and
@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_infiltration.hostile import HostilePeer
+from swarm_infiltration.faults.hostile import HostilePeer
 from swarm_msgs_py.convert import EpisodeStatus
 from swarm_msgs_py.diagnostics import DiagnosticArray, values_of
 from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_LATCHED, Context, Node, spin_once
@@ -47,7 +47,7 @@ CLI = str(Path(sys.executable).parent / "swarm-infiltration")
 MODULES = {
     "model": b"swarm_models.model_node",
     "planner": b"attacker_planner.planner_node",
-    "recorder": b"swarm_infiltration.recorder",
+    "recorder": b"swarm_infiltration.recording.recorder",
 }
 FAULTS = ("baseline", "hostile", "kill_model", "kill_planner", "kill_recorder", "stop_planner", "stop_model", "cpu_hog")
 

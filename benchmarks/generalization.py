@@ -1,5 +1,5 @@
 """Generalization: random scenarios unlike the built-ins (:mod:`swarm_sim.random_scenario`, seeds S .. S+N-1)
-and the built-ins, each played by the planners in offline episodes (:mod:`swarm_infiltration.offline`: the
+and the built-ins, each played by the planners in offline episodes (:mod:`swarm_infiltration.experiments.offline`: the
 pure cores without DDS, every model update and decision charged its measured compute time, so that they
 approximate the real-time episodes). Per scenario and planner: the outcome and time to target; for HAS the
 observed and predicted coverage at 1, 5 and 13 s and the update time p50 / p99 / max; for DSS whether the
@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from attacker_planner.registry import planners
-from swarm_infiltration.offline import OfflineEpisode
+from swarm_infiltration.experiments.offline import OfflineEpisode
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario
 

@@ -1,5 +1,5 @@
 """HAS's member forecasts compared: the sequence search with HAS (``has_cem``) in offline episodes
-(:mod:`swarm_infiltration.offline`) with each forecast of the seen defenders over the reflex ticks:
+(:mod:`swarm_infiltration.experiments.offline`) with each forecast of the seen defenders over the reflex ticks:
 ``constant velocity`` (the planner's default); ``patrol flow``, learned in the run
 (:class:`attacker_planner.patrol_flow.PatrolFlow`, ``reflex_forecast:=patrol_flow``); and ``exact members``,
 the true defender-only simulation from the true state (``OfflineEpisode(exact_members=True)``: each
@@ -9,10 +9,10 @@ Everything else (ARIMA's ellipse forecast beyond, cost, search, the measured err
 is the same. Per episode the outcome and time to target; per cell and variant the successes, captures,
 timeouts and median time, with Fisher's exact test of each variant against the first (docs/results).
 ``--accuracy`` instead measures how well the two learnable forecasts place each defender on an undisturbed
-swarm (:func:`swarm_infiltration.member_error.member_errors`): median px error after 10, 30 and 60 ticks,
+swarm (:func:`swarm_infiltration.experiments.member_error.member_errors`): median px error after 10, 30 and 60 ticks,
 the median over ``--seeds`` per scenario and swarm size. ``--pull`` measures what all of them leave out, the
-defenders' reaction to the attacker (:func:`swarm_infiltration.member_error.attacker_pull`): straight runs at
-the target from 60-200 px, the swarm with and without the attacker among its flock-mates.
+defenders' reaction to the attacker (:func:`~swarm_infiltration.experiments.member_error.attacker_pull`):
+straight runs at the target from 60-200 px, the swarm with and without the attacker among its flock-mates.
 
     python benchmarks/has_members.py [--variants "constant velocity" "patrol flow" "exact members"]
         [--scenarios medium hard] [--random 0] [--defenders 240] [--seeds 0 1 2 3 4] [--time-limit-s 300]
@@ -36,8 +36,8 @@ from scipy.stats import fisher_exact
 from attacker_planner.patrol_flow import PatrolFlow
 from attacker_planner.planner_node import defaults as planner_defaults
 from attacker_planner.sequence_models import ConstantVelocity
-from swarm_infiltration.member_error import attacker_pull, member_errors
-from swarm_infiltration.offline import OfflineEpisode
+from swarm_infiltration.experiments.member_error import attacker_pull, member_errors
+from swarm_infiltration.experiments.offline import OfflineEpisode
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario
 

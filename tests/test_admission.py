@@ -17,7 +17,7 @@ from swarm_msgs_py.convert import (
     pack_ellipse_forecast,
     pack_world_state,
 )
-from swarm_sim.admission import MAX_TICK, MAX_TICK_JUMP, Episode
+from swarm_sim.admission import MAX_TICK, MAX_TICK_JUMP, EpisodeAdmission
 from swarm_sim.scenario import tick_stamp_ns
 
 
@@ -47,7 +47,7 @@ def estimate(tick: int, names=("separation_radius",), values=(30.0,), waypoints=
 
 
 def test_states_that_move_forward_in_one_swarm_are_admitted():
-    episode = Episode()
+    episode = EpisodeAdmission()
     ticks = [w.tick for w in (episode.admit_state(state(t), 0.0) for t in (5, 6, 9, 9 + MAX_TICK_JUMP)) if w]
     assert ticks == [5, 6, 9, 9 + MAX_TICK_JUMP] and not episode.dropped
 
@@ -66,7 +66,7 @@ def test_states_that_move_forward_in_one_swarm_are_admitted():
     ids=["equal tick", "older tick", "other swarm size", "tick beyond Time", "stamp of another tick", "NaN", "huge"],
 )
 def test_a_state_that_does_not_fit_the_episode_is_dropped_by_cause(second, cause):
-    episode = Episode()
+    episode = EpisodeAdmission()
     assert episode.admit_state(state(10), 0.0) is not None
     assert episode.admit_state(second, 0.01) is None
     assert episode.counts() == {"states_dropped": 1, "model_dropped": 0, f"dropped.state.{cause}": 1}
@@ -74,14 +74,14 @@ def test_a_state_that_does_not_fit_the_episode_is_dropped_by_cause(second, cause
 
 
 def test_arrays_of_unequal_length_are_dropped():
-    episode = Episode()
+    episode = EpisodeAdmission()
     msg = state(1)
     msg.defender_vx = msg.defender_vx[:-1]
     assert episode.admit_state(msg, 0.0) is None and episode.dropped == {"state.lengths": 1}
 
 
 def test_forged_far_future_ticks_change_nothing_while_the_simulator_publishes_but_a_stopped_node_goes_on():
-    episode = Episode()
+    episode = EpisodeAdmission()
     episode.admit_state(state(100), 0.0)
     for k in range(1, 50):  # a forger's stream of far-future ticks between the simulator's ticks
         assert episode.admit_state(state(100 + 50 * MAX_TICK_JUMP + k), 0.001 * k) is None
@@ -92,7 +92,7 @@ def test_forged_far_future_ticks_change_nothing_while_the_simulator_publishes_bu
 
 
 def test_model_outputs_must_come_after_a_state_move_forward_and_not_run_ahead():
-    episode = Episode()
+    episode = EpisodeAdmission()
     assert episode.admit_output(estimate_of, estimate(3), 0.0) is None  # no state yet
     episode.admit_state(state(100), 0.0)
     assert episode.admit_output(estimate_of, estimate(98), 0.0)["tick"] == 98

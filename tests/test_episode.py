@@ -17,7 +17,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from swarm_infiltration.recording import read_recording, report
+from swarm_infiltration.recording.bag import read_recording
+from swarm_infiltration.recording.report import report
 from swarm_msgs_py.convert import stamp_ns, unpack_ellipse_forecast
 from swarm_msgs_py.runtime import QOS_RELIABLE_LATEST, Node, message_type
 from swarm_sim.scenario import load_scenario, stamp_tick
@@ -161,7 +162,7 @@ def test_recorder_killed_with_sigkill_leaves_a_readable_file(tmp_path, node_env)
         [
             sys.executable,
             "-m",
-            "swarm_infiltration.recorder",
+            "swarm_infiltration.recording.recorder",
             "--ros-args",
             "-p",
             f"output:={record}",
@@ -329,7 +330,7 @@ def test_the_sequence_search_drives_the_attacker_with_either_model(planner, doma
 def test_offered_qos_profiles_are_plain_rosbag2_yaml():
     import yaml
 
-    from swarm_infiltration.recorder import offered_qos_yaml
+    from swarm_infiltration.recording.recorder import offered_qos_yaml
     from swarm_msgs_py.runtime import QOS_LATCHED
 
     text = offered_qos_yaml(QOS_LATCHED)

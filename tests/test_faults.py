@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm_infiltration.hostile import HUGE, KINDS, HostilePeer
+from swarm_infiltration.faults.hostile import HUGE, KINDS, HostilePeer
 from swarm_msgs_py.convert import AccelStamped, WorldState, stamp_ns
 from swarm_msgs_py.runtime import QOS_RELIABLE_LATEST, Node, spin_once
 from swarm_sim.scenario import stamp_tick
@@ -128,7 +128,7 @@ def test_a_planner_stopped_with_sigstop_recovers_while_the_world_keeps_its_rate(
 def test_a_live_view_killed_with_sigkill_is_reported_and_the_episode_goes_on(context, node_env, domain_id, tmp_path):
     args = ["--live", "--live-port", "0", "--time-limit-s", "30", "--domain-id", str(domain_id)]
     proc, _ = deciding(context, args + ["--log-dir", str(tmp_path)], node_env)
-    (view,) = swarm_processes(domain_id, b"swarm_infiltration.live")
+    (view,) = swarm_processes(domain_id, b"swarm_infiltration.view.live")
     os.kill(view, signal.SIGKILL)
     out, err = proc.communicate(timeout=180)
     summary = json.loads(out)

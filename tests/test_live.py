@@ -24,8 +24,8 @@ import websockets
 from PIL import Image
 
 from swarm_infiltration.cli import parser
-from swarm_infiltration.live import live_warning
-from swarm_infiltration.progress import status_text
+from swarm_infiltration.launch.progress import status_text
+from swarm_infiltration.view.live import live_warning
 from swarm_msgs_py.convert import WorldArrays
 from swarm_msgs_py.definitions import typestore
 from swarm_msgs_py.runtime.discovery import is_loopback

@@ -1,10 +1,10 @@
-"""Offline episodes (swarm_infiltration.offline): the pure cores without DDS, compute charged in ticks."""
+"""Offline episodes (swarm_infiltration.experiments.offline): the pure cores without DDS, compute charged in ticks."""
 
 import numpy as np
 import pytest
 
 from attacker_planner.naive import flee_accel
-from swarm_infiltration.offline import ExactMembers, OfflineEpisode
+from swarm_infiltration.experiments.offline import ExactMembers, OfflineEpisode
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario
 from swarm_sim.world import Outcome, reset, step

@@ -12,7 +12,7 @@ from attacker_planner.patrol_flow import PatrolFlow, accelerate
 from attacker_planner.planner_node import defaults as planner_defaults
 from attacker_planner.registry import planner
 from attacker_planner.sequence_models import ConstantVelocity
-from swarm_infiltration.member_error import attacker_pull, member_errors
+from swarm_infiltration.experiments.member_error import attacker_pull, member_errors
 from swarm_msgs_py.convert import WorldArrays
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario

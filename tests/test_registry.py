@@ -123,9 +123,9 @@ def toy_plugins(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 
 def test_a_toy_model_and_planner_run_offline_and_appear_in_the_plots(toy_plugins, tmp_path):
-    from swarm_infiltration.offline import OfflineEpisode
-    from swarm_infiltration.plots import plot
-    from swarm_infiltration.sweep import EpisodeSpec, ResultsFile, episode_row
+    from swarm_infiltration.experiments.offline import OfflineEpisode
+    from swarm_infiltration.experiments.plots import plot
+    from swarm_infiltration.experiments.sweep import EpisodeSpec, ResultsFile, episode_row
     from swarm_sim.scenario import load_scenario
 
     assert "toy_avoid" in planner_registry.planners() and "toy_centroid" in model_registry.models()

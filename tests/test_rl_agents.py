@@ -15,7 +15,7 @@ import pytest
 pytest.importorskip("stable_baselines3", reason="the rl extra is not installed (pip install '.[rl]')")
 pytest.importorskip("tensorboard", reason="the rl extra is not installed (pip install '.[rl]')")
 
-from swarm_infiltration.rl_env import OUTCOMES
+from swarm_infiltration.rl.env import OUTCOMES
 
 pytestmark = pytest.mark.slow
 CLI = str(Path(sys.executable).parent / "swarm-infiltration")
@@ -82,8 +82,8 @@ def test_the_duelling_q_network_is_value_plus_centred_advantage():
     import torch as th
     from stable_baselines3 import DQN
 
-    from swarm_infiltration.rl_agents import duelling_policy
-    from swarm_infiltration.rl_env import SwarmInfiltrationEnv
+    from swarm_infiltration.rl.agents import duelling_policy
+    from swarm_infiltration.rl.env import SwarmInfiltrationEnv
 
     model = DQN(duelling_policy(), SwarmInfiltrationEnv(defenders=5), buffer_size=100, learning_starts=10)
     q_net = model.policy.q_net

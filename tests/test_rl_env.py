@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from swarm_infiltration.rl_env import (
+from swarm_infiltration.rl.env import (
     ENV_ID,
     FRAME,
     SwarmInfiltrationEnv,

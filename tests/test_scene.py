@@ -7,8 +7,8 @@ import json
 import numpy as np
 from foxglove.messages import SceneUpdate
 
-from swarm_infiltration.foxglove_layout import layout_json
-from swarm_infiltration.scene import SceneInputs, ellipse_outline, scene_update
+from swarm_infiltration.view.foxglove_layout import layout_json
+from swarm_infiltration.view.scene import SceneInputs, ellipse_outline, scene_update
 from swarm_msgs_py.convert import WorldArrays
 from swarm_sim.params import BoidsParams
 

@@ -410,7 +410,7 @@ def test_has_prices_its_members_forecast_with_the_measured_error_per_axis(monkey
 def test_a_capture_trace_shows_what_the_forecast_saw():
     """The interaction-aware forecast with the true parameters and the attacker's applied accelerations
     predicts the capture itself; the forecast without the attacker does not know where the attacker is."""
-    from swarm_infiltration.trace import trace_capture
+    from swarm_infiltration.recording.trace import trace_capture
 
     scenario = replace(load_scenario("hard"), max_accel=0.1)
     world = reset(scenario, 60, np.random.default_rng(2), 0.0)

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from swarm_infiltration import sweep as sweeping
-from swarm_infiltration.campaign import (
+from swarm_infiltration.experiments import sweep as sweeping
+from swarm_infiltration.experiments.campaign import (
     Config,
     fisher_p,
     group,
@@ -29,9 +29,9 @@ from swarm_infiltration.campaign import (
     success_interval,
     welch_p,
 )
-from swarm_infiltration.campaign_spec import CampaignSpecError, Series, load_campaign
-from swarm_infiltration.plots import FIGURES, plot
-from swarm_infiltration.sweep import (
+from swarm_infiltration.experiments.campaign_spec import CampaignSpecError, Series, load_campaign
+from swarm_infiltration.experiments.plots import FIGURES, plot
+from swarm_infiltration.experiments.sweep import (
     COLUMNS,
     RESULTS_FILE,
     SWEEP_LOG,

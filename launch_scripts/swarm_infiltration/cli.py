@@ -26,17 +26,18 @@ from importlib import import_module
 from pathlib import Path
 
 from attacker_planner.registry import DEFAULT_PLANNER, planners
-from swarm_infiltration import rl_agents, scenarios
+from swarm_infiltration import scenarios
+from swarm_infiltration.rl import agents as rl_agents
 from swarm_sim.scenario import ScenarioError, load_scenario
 
 COMMANDS = {
-    "replay": ("swarm_infiltration.recording", "replay_command"),
-    "report": ("swarm_infiltration.recording", "report_command"),
-    "trace": ("swarm_infiltration.trace", "trace_command"),
-    "plot": ("swarm_infiltration.plots", "plot_command"),
+    "replay": ("swarm_infiltration.recording.replay", "replay_command"),
+    "report": ("swarm_infiltration.recording.report", "report_command"),
+    "trace": ("swarm_infiltration.recording.trace", "trace_command"),
+    "plot": ("swarm_infiltration.experiments.plots", "plot_command"),
     "scenario": ("swarm_infiltration.scenarios", "scenario_command"),
-    "render": ("swarm_infiltration.animate", "render_command"),
-    "rl": ("swarm_infiltration.rl_agents", "rl_command"),
+    "render": ("swarm_infiltration.recording.animate", "render_command"),
+    "rl": ("swarm_infiltration.rl.agents", "rl_command"),
 }
 """Each command's module and function, imported only when that command runs (matplotlib, statsmodels and the
 numba kernels take seconds to load; a usage error or a report should not wait for them)."""
@@ -192,8 +193,13 @@ def run_command(args: argparse.Namespace) -> int:
     if args.record and not Path(args.record).resolve().parent.is_dir():
         print(f"swarm-infiltration run: error: --record {args.record!r}: folder does not exist", file=sys.stderr)
         return 2
-    from swarm_infiltration.launcher import Episode, EpisodeConfig, EpisodeFailedError, EpisodeInterruptedError
-    from swarm_infiltration.live import live_warning
+    from swarm_infiltration.launch.launcher import (
+        EpisodeConfig,
+        EpisodeFailedError,
+        EpisodeInterruptedError,
+        EpisodeLauncher,
+    )
+    from swarm_infiltration.view.live import live_warning
 
     config = EpisodeConfig(
         scenario=args.scenario,
@@ -216,7 +222,7 @@ def run_command(args: argparse.Namespace) -> int:
     if args.log_dir:
         args.log_dir.mkdir(parents=True, exist_ok=True)
     try:
-        summary = Episode(config, args.log_dir, progress=not args.json).run()
+        summary = EpisodeLauncher(config, args.log_dir, progress=not args.json).run()
     except EpisodeInterruptedError as exc:
         print(f"swarm-infiltration run: episode stopped: {exc}", file=sys.stderr)
         return 128 + exc.signum
@@ -233,8 +239,8 @@ def run_command(args: argparse.Namespace) -> int:
 
 
 def sweep_command(args: argparse.Namespace) -> int:
-    from swarm_infiltration import sweep as sweeping
-    from swarm_infiltration.campaign_spec import (
+    from swarm_infiltration.experiments import sweep as sweeping
+    from swarm_infiltration.experiments.campaign_spec import (
         DEFAULTS,
         OPTIONS,
         CampaignSpec,

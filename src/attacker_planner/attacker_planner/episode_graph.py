@@ -1,6 +1,6 @@
 """Which nodes an episode of each planner runs, with which parameters: the one place that maps a registered
 planner (:mod:`attacker_planner.registry`) to the simulator, model and planner nodes' parameters. Used by
-``swarm-infiltration run`` (:mod:`swarm_infiltration.launcher`), the offline episode loop and ``ros2 launch
+``swarm-infiltration run`` (:mod:`swarm_infiltration.launch.launcher`), the offline episode loop and ``ros2 launch
 attacker_planner episode.launch.py``. Plain Python (no numpy, no DDS), so that a launch file can import it.
 """
 

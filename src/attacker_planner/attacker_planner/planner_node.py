@@ -39,7 +39,7 @@ from swarm_msgs_py.runtime import (
 )
 from swarm_msgs_py.runtime.parameters import union_of
 from swarm_msgs_py.settings import live_settings
-from swarm_sim.admission import Episode
+from swarm_sim.admission import EpisodeAdmission
 from swarm_sim.views import path_cdr
 
 
@@ -118,7 +118,7 @@ class PlannerNode(Node):
         self.model: Any = None
         self.phase = EpisodeStatus.PHASE_OBSERVING
         self.planned_tick = -1
-        self.episode = Episode()
+        self.episode = EpisodeAdmission()
         self.counts = {"decisions": 0, "holds": 0, "status_dropped": 0}
         self.candidates = RollingStats(300)
         self.cycle = RollingStats(300)

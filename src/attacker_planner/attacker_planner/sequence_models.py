@@ -171,7 +171,7 @@ class HASSequence:
     percentile distance read as a per-axis σ, :func:`~attacker_planner.audit.per_axis_sigma`). ``members``
     is that forecast of the seen defenders: learned from the patrol's flow
     (:class:`~attacker_planner.patrol_flow.PatrolFlow`), constant velocity, or another (the offline loop's
-    exact one, :class:`swarm_infiltration.offline.OfflineEpisode`)."""
+    exact one, :class:`swarm_infiltration.experiments.offline.OfflineEpisode`)."""
 
     planner: SequencePlanner
     c_prime: float

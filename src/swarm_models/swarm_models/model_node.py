@@ -34,7 +34,7 @@ from swarm_msgs_py.runtime import (
     run_node,
 )
 from swarm_msgs_py.runtime.parameters import union_of
-from swarm_sim.admission import Episode
+from swarm_sim.admission import EpisodeAdmission
 from swarm_sim.scenario import tick_stamp_ns
 
 STATE_QUEUE = QoSProfile(depth=256)
@@ -74,7 +74,7 @@ class ModelNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
         self.create_subscription(WorldState, "/swarm/state", self.on_state, STATE_QUEUE, sent_at=True)
         self.latest: Any = None
-        self.episode = Episode()
+        self.episode = EpisodeAdmission()
         self.cycle = RollingStats(300)
         self.cycles = 0
         self.create_timer(0.002, self.run_cycle)

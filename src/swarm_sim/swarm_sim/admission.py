@@ -73,7 +73,7 @@ class TickStream:
         return None
 
 
-class Episode:
+class EpisodeAdmission:
     """One node's view of its episode: the states and model outputs it admitted, and what it dropped."""
 
     def __init__(

@@ -4,7 +4,7 @@ process and DDS participant, on one ROS domain (ARCHITECTURE.md sections 6 and 9
 The simulator's tick 0 waits until every node has subscribed to /swarm/state, so no planner gets a head
 start. The launcher itself joins the domain to read /episode/status and the nodes' /diagnostics. Children
 die with the launcher (PR_SET_PDEATHSIG), are stopped on SIGINT/SIGTERM, and are killed when they do not
-stop; SIGINT and SIGTERM end :meth:`Episode.run` with :class:`EpisodeInterruptedError` (the CLI exits
+stop; SIGINT and SIGTERM end :meth:`EpisodeLauncher.run` with :class:`EpisodeInterruptedError` (the CLI exits
 128 + the signal's number).
 
 A node that dies does not take the others down (ARCHITECTURE.md section 9). A usage error (exit status 2)
@@ -13,8 +13,8 @@ reported with the node's name, status or signal, and log tail; with ``respawn`` 
 are started again (as launch_ros's ``respawn=True``, at most :data:`MAX_RESPAWNS` times each; the summary
 counts the restarts), and without it the episode goes on to its outcome, then fails
 (:class:`EpisodeFailedError`, carrying the summary): that outcome was not reached by the graph as configured.
-The live view (``live_host``, :mod:`swarm_infiltration.live`) only shows the episode: its death is reported
-and fails nothing. With ``progress``, a status line on the terminal (:mod:`swarm_infiltration.progress`).
+The live view (``live_host``, :mod:`swarm_infiltration.view.live`) only shows the episode: its death is reported
+and fails nothing. With ``progress``, a status line on the terminal (:mod:`swarm_infiltration.launch.progress`).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from typing import Any
 
 from attacker_planner.episode_graph import START_TIMEOUT_S, node_parameters, observe_ticks
 from attacker_planner.registry import DEFAULT_PLANNER
-from swarm_infiltration.progress import PHASES, Progress
+from swarm_infiltration.launch.progress import PHASES, Progress
 from swarm_msgs_py import __version__
 from swarm_msgs_py.convert import EpisodeStatus, WorldState
 from swarm_msgs_py.diagnostics import DiagnosticArray, values_of
@@ -46,8 +46,8 @@ MODULES = {
     "simulator": "swarm_sim.simulator_node",
     "model": "swarm_models.model_node",
     "planner": "attacker_planner.planner_node",
-    "recorder": "swarm_infiltration.recorder",
-    "live": "swarm_infiltration.live",
+    "recorder": "swarm_infiltration.recording.recorder",
+    "live": "swarm_infiltration.view.live",
 }
 
 
@@ -184,7 +184,7 @@ def default_domain_id() -> int:
     return int(raw) if raw.isdigit() else os.getpid() % 100 + 1
 
 
-class Episode:
+class EpisodeLauncher:
     """Runs one episode; ``run()`` returns the summary or raises :class:`EpisodeFailedError`."""
 
     def __init__(self, config: EpisodeConfig, log_dir: Path | None = None, progress: bool = False) -> None:

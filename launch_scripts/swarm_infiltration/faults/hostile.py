@@ -34,7 +34,7 @@ from swarm_msgs_py.convert import (
 from swarm_msgs_py.diagnostics import diagnostic_array
 from swarm_msgs_py.runtime import Node, message_type
 from swarm_msgs_py.topics import BY_NAME
-from swarm_sim.admission import MAX_TICK_JUMP, Episode
+from swarm_sim.admission import MAX_TICK_JUMP, EpisodeAdmission
 from swarm_sim.scenario import tick_stamp_ns
 
 FAR = 10**12
@@ -131,13 +131,13 @@ HUGE: dict[str, tuple[str, Callable[[int, int], Any]]] = {
 class HostilePeer:
     """Publishes :data:`KINDS` around the newest real tick; ``sent`` counts the messages by kind.
 
-    It tracks the simulator's states as a node of the episode would (:class:`~swarm_sim.admission.Episode`),
+    It tracks the simulator's states as a node of the episode would (:class:`~swarm_sim.admission.EpisodeAdmission`),
     so its own messages, which it hears too, never move its idea of the newest tick; it starts only once it
     has seen a real state, so the first state it admits is the simulator's."""
 
     def __init__(self, node: Node, huge_every: int = 200) -> None:
         self.huge_every = huge_every
-        self.episode = Episode()
+        self.episode = EpisodeAdmission()
         self.rounds = 0
         self.sent: Counter[str] = Counter()
         topics = {topic for topic, _ in (*KINDS.values(), *HUGE.values())}

@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw
 
-from swarm_infiltration.recording import Recording, RecordingError, read_recording
-from swarm_infiltration.scene import ellipse_outline
+from swarm_infiltration.recording.bag import Recording, RecordingError, read_recording
+from swarm_infiltration.view.scene import ellipse_outline
 from swarm_models.outputs import estimate_of
 from swarm_msgs_py.convert import stamp_ns, unpack_ellipse_forecast
 from swarm_sim.admission import MAX_FORECAST_TICKS

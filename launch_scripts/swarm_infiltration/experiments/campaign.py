@@ -19,7 +19,7 @@ from statsmodels.stats.proportion import proportion_confint
 
 from attacker_planner.registry import PlannerSpec, planners
 from attacker_planner.registry import planner as planner_spec
-from swarm_infiltration.sweep import COLUMNS, LEARNED, RESULTS_FILE
+from swarm_infiltration.experiments.sweep import COLUMNS, LEARNED, RESULTS_FILE
 
 LEVEL = 0.99
 """Confidence level of every interval, and 1 - ρ of every test (paper 4.2: ρ = 0.01)."""
@@ -85,7 +85,7 @@ def success_interval(successes: int, n: int) -> tuple[float, float]:
 @dataclass
 class Config:
     """The episodes of one (scenario, defenders, series) configuration: a series is a planner with its
-    non-default parameters (:func:`swarm_infiltration.sweep.series_name`)."""
+    non-default parameters (:func:`swarm_infiltration.experiments.sweep.series_name`)."""
 
     scenario: str
     defenders: int

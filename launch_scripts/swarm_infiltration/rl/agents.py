@@ -1,5 +1,5 @@
 """``swarm-infiltration rl train|evaluate``: the paper's DQN baselines (section 4.2.3) with Stable-Baselines3
-on :mod:`swarm_infiltration.rl_env`, and one modern baseline the paper did not try.
+on :mod:`swarm_infiltration.rl.env`, and one modern baseline the paper did not try.
 
 Agents: ``dqn1`` (DQN with the Atari CNN of the original DQN on 4 stacked 84x84 frames, rewards of DQN-1),
 ``dqn2`` (the same with 1/d shaping), ``duelling`` (DQN-2 with a duelling Q-network: V(s) + A(s, a) - mean A,
@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_infiltration.rl_env import OUTCOMES, SwarmInfiltrationEnv
+from swarm_infiltration.rl.env import OUTCOMES, SwarmInfiltrationEnv
 from swarm_sim.scenario import ScenarioError, load_scenario
 
 AGENTS = ("dqn1", "dqn2", "duelling", "ppo")

@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from swarm_infiltration.campaign import (
+from swarm_infiltration.experiments.campaign import (
     LEVEL,
     Config,
     group,
@@ -32,7 +32,7 @@ from swarm_infiltration.campaign import (
     success_interval,
     summary_table,
 )
-from swarm_infiltration.sweep import RESULTS_FILE
+from swarm_infiltration.experiments.sweep import RESULTS_FILE
 
 LOG_FILE = "LOG.md"
 """The dated protocols and readings of a results folder, written by people; the page links it where it exists."""

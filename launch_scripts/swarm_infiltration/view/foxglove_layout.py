@@ -3,7 +3,7 @@ Foxglove SDK's layout types: the 3D scene of /scene seen from above (with /attac
 markers off, the scene draws them), the episode status, the diagnostics of every node, and the HAS ellipse's
 semi-axes and the attacker's speed over time.
 
-``python -m swarm_infiltration.foxglove_layout FILE`` writes it; Foxglove imports it from its Layouts menu.
+``python -m swarm_infiltration.view.foxglove_layout FILE`` writes it; Foxglove imports it from its Layouts menu.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import foxglove.layouts as fl
 
-from swarm_infiltration.live import SCENE_TOPIC
+from swarm_infiltration.view.live import SCENE_TOPIC
 
 
 def layout() -> fl.Layout:
@@ -68,7 +68,7 @@ def layout_json() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     cmd = argparse.ArgumentParser(
-        prog="python -m swarm_infiltration.foxglove_layout", description=__doc__.splitlines()[0]
+        prog="python -m swarm_infiltration.view.foxglove_layout", description=__doc__.splitlines()[0]
     )
     cmd.add_argument("file", type=Path, help="JSON file to write")
     cmd.parse_args(argv).file.write_text(layout_json())

@@ -4,7 +4,7 @@ true waypoints (from the simulator's markers), the HAS ellipse observed now and 
 (paper 3.1), and the DSS estimate: its waypoints (the inferred ones once the model has them, W~ before; the
 label says which, from the model's diagnostics), current waypoint and learned parameters (paper 3.2).
 
-Pure: it takes decoded messages and returns the update; :mod:`swarm_infiltration.live` serves it. Pixels are
+Pure: it takes decoded messages and returns the update; :mod:`swarm_infiltration.view.live` serves it. Pixels are
 the scene's metres in frame "world" (y down, as the paper's canvas: the layout's camera looks from -z).
 """
 

@@ -2,7 +2,7 @@
 
 A Foxglove WebSocket server (the Foxglove SDK's) offers every topic of the graph with its ``ros2msg`` schema
 and the CDR bytes as received (the same channels as a recording), and ``/scene``: a ``foxglove.SceneUpdate``
-of the newest messages (:mod:`swarm_infiltration.scene`) at ``scene_rate_hz``. The server listens on
+of the newest messages (:mod:`swarm_infiltration.view.scene`) at ``scene_rate_hz``. The server listens on
 127.0.0.1 unless ``host`` says otherwise (with a warning: the view is unauthenticated). It is a viewer and
 costs the simulator nothing it needs: its subscriptions keep only the newest few samples, the scene is built
 only while a client is subscribed, and a slow client loses frames in the server's backlog, never ticks.
@@ -20,8 +20,8 @@ import numpy as np
 from foxglove import Channel, Schema
 from foxglove.channels import SceneUpdateChannel
 
-from swarm_infiltration.progress import PHASES
-from swarm_infiltration.scene import SceneInputs, scene_update
+from swarm_infiltration.launch.progress import PHASES
+from swarm_infiltration.view.scene import SceneInputs, scene_update
 from swarm_models.outputs import estimate_of
 from swarm_msgs_py.convert import MalformedMessageError, unpack_ellipse_forecast, unpack_world_state
 from swarm_msgs_py.definitions import schema_text

@@ -39,8 +39,9 @@ from tqdm import tqdm
 
 from attacker_planner.episode_graph import START_TIMEOUT_S, observe_ticks
 from attacker_planner.registry import planner as planner_spec
-from swarm_infiltration.campaign_spec import Series
-from swarm_infiltration.recording import read_recording, report
+from swarm_infiltration.experiments.campaign_spec import Series
+from swarm_infiltration.recording.bag import read_recording
+from swarm_infiltration.recording.report import report
 from swarm_models.dss import VARIANTS
 from swarm_models.quality import LEAD_SECONDS
 from swarm_msgs_py import __version__

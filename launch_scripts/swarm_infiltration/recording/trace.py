@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from attacker_planner.sequence_models import interaction_forecast
-from swarm_infiltration.recording import read_recording
+from swarm_infiltration.recording.bag import read_recording
 from swarm_models.outputs import estimate_of
 from swarm_msgs_py.convert import unpack_ellipse_forecast
 from swarm_sim.kernels import limit

@@ -1,0 +1,1 @@
+"""Fault injection: a hostile peer on the episode's domain (:mod:`.hostile`)."""

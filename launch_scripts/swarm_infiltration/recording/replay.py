@@ -1,0 +1,102 @@
+"""``swarm-infiltration replay``: republish a recording with its original timing (optionally to the live view)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import defaultdict
+
+from swarm_infiltration.launch.launcher import exit_description
+from swarm_infiltration.recording.bag import Recording, RecordingError, read_recording
+from swarm_infiltration.view.live import live_warning
+from swarm_msgs_py.runtime import Context, Node, message_type
+from swarm_msgs_py.runtime.discovery import discovery_from_env
+from swarm_msgs_py.topics import BY_NAME
+
+VIEWER_WAIT_S = 30.0
+"""Seconds a replay with ``--live`` waits for the live view to subscribe before it starts."""
+
+
+def replay(rec: Recording, rate: float, context: Context, viewers: int = 0) -> int:
+    """Publish every message at its original log time (scaled by ``rate``), once ``viewers`` subscribers of
+    /swarm/state are matched (at most :data:`VIEWER_WAIT_S`); return how many were sent."""
+    node = Node("replay", context=context)
+    pubs = {
+        topic: node.create_publisher(
+            message_type(kind), topic, BY_NAME[topic].qos if topic in BY_NAME else BY_NAME["/diagnostics"].qos
+        )
+        for topic, kind in rec.types.items()
+    }
+    events = sorted((log, topic, data) for topic, items in rec.messages.items() for log, _p, data in items)
+    if not events:
+        return 0
+    time.sleep(1.0)  # let subscribers discover the replay's writers before the first message
+    state = pubs.get("/swarm/state")
+    deadline = time.monotonic() + VIEWER_WAIT_S
+    while state is not None and state.get_subscription_count() < viewers and time.monotonic() < deadline:
+        time.sleep(0.05)
+    start_wall, start_log = time.monotonic_ns(), events[0][0]
+    for log, topic, data in events:
+        due = start_wall + int((log - start_log) / rate)
+        delay = due - time.monotonic_ns()
+        if delay > 0:
+            time.sleep(delay / 1e9)
+        pubs[topic].publish_raw(data)
+        if context.stop_requested:
+            break
+    time.sleep(0.5)
+    return len(events)
+
+
+def replay_command(args: argparse.Namespace) -> int:
+    try:
+        rec = read_recording(args.file)
+        if args.topics:
+            unknown = sorted(set(args.topics) - set(rec.types))
+            if unknown:
+                raise RecordingError(
+                    f"--topics {unknown[0]!r} is not in the recording; it has {', '.join(sorted(rec.types))}"
+                )
+            rec.types = {t: rec.types[t] for t in args.topics}
+            rec.messages = defaultdict(list, {t: rec.messages[t] for t in args.topics})
+        if args.domain_id is not None:
+            os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
+        context = Context(args=[], discovery=discovery_from_env())
+    except (RecordingError, ValueError) as exc:
+        print(f"swarm-infiltration replay: error: {exc}", file=sys.stderr)
+        return 2
+    if rec.truncated:
+        print(
+            f"swarm-infiltration replay: warning: {args.file!r} is truncated; replaying its complete chunks",
+            file=sys.stderr,
+        )
+    signal.signal(signal.SIGINT, lambda *_: context.request_stop())
+    signal.signal(signal.SIGTERM, lambda *_: context.request_stop())
+    viewer = _start_live_view(args) if args.live else None
+    try:
+        sent = replay(rec, args.rate, context, viewers=int(viewer is not None))
+    finally:
+        context.shutdown()
+        if viewer is not None:
+            viewer.send_signal(signal.SIGINT)
+            viewer.wait(timeout=10)
+    if viewer is not None and viewer.returncode not in (0, -signal.SIGINT):
+        print(f"swarm-infiltration replay: error: the live view {exit_description(viewer.returncode)}", file=sys.stderr)
+        return 2 if viewer.returncode == 2 else 1
+    print(f"replayed {sent} messages from {args.file}")
+    return 0
+
+
+def _start_live_view(args: argparse.Namespace) -> subprocess.Popen:
+    """``swarm-foxglove`` on the replay's domain (its log goes to this process's stderr)."""
+    live_warning("swarm-infiltration replay", args)
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    cmd = [sys.executable, "-m", "swarm_infiltration.view.live", "--ros-args"]
+    cmd += ["-p", f"host:={json.dumps(args.live_host)}", "-p", f"port:={args.live_port}"]
+    return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL)
