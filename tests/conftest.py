@@ -33,6 +33,18 @@ def domain_id() -> int:
 
 
 @pytest.fixture
+def another_domain_id(domain_id: int) -> int:
+    """A second domain for the same test, never ``domain_id`` (a recording made on one, replayed on the other)."""
+    return next(_DOMAINS)
+
+
+@pytest.fixture(scope="module")
+def module_domain_id() -> int:
+    """A domain for a module-scoped fixture's episode."""
+    return next(_DOMAINS)
+
+
+@pytest.fixture
 def node_env(domain_id: int) -> dict[str, str]:
     env = dict(os.environ)
     env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")

@@ -34,10 +34,10 @@ def cli(args, env, timeout=300):
 
 
 @pytest.fixture(scope="module")
-def naive_episode(tmp_path_factory):
+def naive_episode(tmp_path_factory, module_domain_id):
     folder = tmp_path_factory.mktemp("naive")
     record = folder / "naive.mcap"
-    env = {**os.environ, "ROS_DOMAIN_ID": "91"}
+    env = {**os.environ, "ROS_DOMAIN_ID": str(module_domain_id)}
     proc = cli(
         [
             "run",
@@ -114,16 +114,16 @@ def test_usage_errors_exit_2(args, message):
     assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_a_failing_node_fails_the_episode_and_nothing_is_left_behind():
-    env = {**os.environ, "ROS_DOMAIN_ID": "92"}
+def test_a_failing_node_fails_the_episode_and_nothing_is_left_behind(domain_id):
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
     proc = cli(["run", "--planner-param", "no_such_parameter:=1"], env, timeout=120)
     assert proc.returncode == 1 and "node 'planner' exited with status 2" in proc.stderr
-    assert swarm_processes(92) == []
+    assert swarm_processes(domain_id) == []
 
 
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_a_signal_stops_every_child_and_sets_the_exit_status(signum, status):
-    env = {**os.environ, "ROS_DOMAIN_ID": "93"}
+def test_a_signal_stops_every_child_and_sets_the_exit_status(signum, status, domain_id):
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
     proc = subprocess.Popen(
         [CLI, "run", "--planner", "has", "--defenders", "30"],
         env=env,
@@ -132,13 +132,13 @@ def test_a_signal_stops_every_child_and_sets_the_exit_status(signum, status):
         text=True,
     )
     deadline = time.monotonic() + 60
-    while len(swarm_processes(93)) < 4 and time.monotonic() < deadline:
+    while len(swarm_processes(domain_id)) < 4 and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert len(swarm_processes(93)) >= 4  # launcher, simulator, model and planner are up (as the check sees them)
+    assert len(swarm_processes(domain_id)) >= 4  # launcher, simulator, model, planner up
     proc.send_signal(signum)
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode == status and f"interrupted by {signal.Signals(signum).name}" in err
-    assert swarm_processes(93) == []
+    assert swarm_processes(domain_id) == []
 
 
 def test_recorder_killed_with_sigkill_leaves_a_readable_file(tmp_path, node_env):
@@ -188,9 +188,9 @@ def test_recorder_killed_with_sigkill_leaves_a_readable_file(tmp_path, node_env)
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))
 
 
-def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, context):
+def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, context, another_domain_id):
     record = tmp_path / "has.mcap"
-    live_env = {**os.environ, "ROS_DOMAIN_ID": "94"}
+    live_env = {**os.environ, "ROS_DOMAIN_ID": str(another_domain_id)}
     proc = cli(
         [
             "run",
@@ -253,10 +253,10 @@ def test_has_on_a_replay_gives_the_ellipses_it_gave_live(tmp_path, node_env, con
         np.testing.assert_allclose(replayed[tick].forecast, live[tick].forecast, rtol=1e-6, atol=1e-6)
 
 
-@pytest.mark.parametrize(("waypoints", "domain"), [("inferred", "95"), ("centroid", "96")])
-def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path, waypoints, domain):
+@pytest.mark.parametrize("waypoints", ["inferred", "centroid"])
+def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path, waypoints, domain_id):
     record = tmp_path / "dss.mcap"
-    env = {**os.environ, "ROS_DOMAIN_ID": domain}
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
     proc = cli(
         [
             "run",
@@ -305,11 +305,11 @@ def test_dss_episode_learns_and_plans_with_its_estimate(tmp_path, waypoints, dom
     assert summary["decisions_per_s"] > 10 and summary["decisions_per_s"] == pytest.approx(measured, rel=0.2)
 
 
-@pytest.mark.parametrize(("planner", "domain"), [("dss1_cem", "97"), ("has_cem", "98")])
-def test_the_sequence_search_drives_the_attacker_with_either_model(planner, domain):
-    """search:=cem over DDS: every acting decision comes from the sequence search (no naive fallback), and its
+@pytest.mark.parametrize("planner", ["dss1_cem", "has_cem"])
+def test_the_sequence_search_drives_the_attacker_with_either_model(planner, domain_id):
+    """The sequence search over DDS: every acting decision comes from it (no naive fallback), and its
     diagnostics say what the plan predicts and how many candidates each cycle weighed."""
-    env = {**os.environ, "ROS_DOMAIN_ID": domain}
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
     run = ["run", "--planner", planner, "--scenario", "hard", "--defenders", "40", "--time-limit-s", "14", "--json"]
     observe = ["--sim-param", "observe_ticks:=300", "--model-param", "observe_ticks:=300"]  # 5 s, not 16.7
     proc = cli([*run, *observe], env)

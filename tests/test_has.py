@@ -146,6 +146,7 @@ def test_has_stays_current_under_a_slow_fit(monkeypatch):
     assert model.samples_skipped_ > 0 and model.deferred_ > 0 and not any(s.unfitted() for s in model.series_)
 
 
+@pytest.mark.slow
 def test_cold_fits_happen_one_per_update_while_warming_up():
     """The warm-up fits each series' active order, then the other orders, one per update; after it no update
     fits cold, and every update forecasts every series."""

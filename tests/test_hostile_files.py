@@ -93,6 +93,7 @@ def test_files_that_are_no_recording_get_one_line_and_exit_2(tmp_path, command, 
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_a_recording_cut_anywhere_is_read_up_to_its_last_complete_message_or_refused(tmp_path):
     whole = tmp_path / "whole.mcap"
     write_recording(whole, [world_state(t) for t in range(200)], chunk_size=2000)

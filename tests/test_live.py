@@ -32,7 +32,6 @@ from swarm_msgs_py.runtime.discovery import is_loopback
 
 from conftest import protobuf_class
 
-pytestmark = pytest.mark.slow
 CLI = str(Path(sys.executable).parent / "swarm-infiltration")
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 WANTED = ("/swarm/state", "/scene", "/attacker/plan", "/swarm_model/estimate")
@@ -94,11 +93,11 @@ async def foxglove_client(port: int, deadline: float, wanted: tuple[str, ...] = 
 
 
 @pytest.fixture(scope="module")
-def live_episode(tmp_path_factory):
+def live_episode(tmp_path_factory, module_domain_id):
     """A DSS-1 sequence-search episode with ``--live`` and a recording, its stderr on a terminal."""
     folder = tmp_path_factory.mktemp("live")
     record, port = folder / "live.mcap", free_port()
-    env = {**os.environ, "ROS_DOMAIN_ID": "88"}
+    env = {**os.environ, "ROS_DOMAIN_ID": str(module_domain_id)}
     # a 5-s observation phase leaves the 30-s episode 25 s of plans and estimates to serve
     args = ["run", "--planner", "dss1_cem", "--scenario", "hard", "--defenders", "24", "--time-limit-s", "30"]
     args += ["--model-param", "observe_ticks:=300", "--record", str(record), "--live", "--live-port", str(port)]
@@ -133,6 +132,7 @@ def live_episode(tmp_path_factory):
     return {"client": got, "terminal": terminal.decode(errors="replace"), "stdout": out, "record": record}
 
 
+@pytest.mark.slow
 def test_a_foxglove_client_negotiates_subscribes_and_decodes_the_world_state(live_episode):
     got = live_episode["client"]
     assert got["subprotocol"] in SUBPROTOCOLS
@@ -153,6 +153,7 @@ def test_a_foxglove_client_negotiates_subscribes_and_decodes_the_world_state(liv
     assert list(estimate.parameter_names) == ["separation_radius"]
 
 
+@pytest.mark.slow
 def test_the_scene_holds_what_a_person_reads_at_a_glance(live_episode):
     got = live_episode["client"]
     channel = got["channels"]["/scene"]
@@ -165,9 +166,10 @@ def test_the_scene_holds_what_a_person_reads_at_a_glance(live_episode):
     assert all(e.frame_id == "world" for e in scene.entities)
 
 
-def test_replay_live_serves_the_recording_to_foxglove(live_episode):
+@pytest.mark.slow
+def test_replay_live_serves_the_recording_to_foxglove(live_episode, domain_id):
     port = free_port()
-    env = {**os.environ, "ROS_DOMAIN_ID": "87"}
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
     cmd = [CLI, "replay", str(live_episode["record"]), "--rate", "2", "--live", "--live-port", str(port)]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -182,6 +184,7 @@ def test_replay_live_serves_the_recording_to_foxglove(live_episode):
     assert len(world.defender_x) == 24 and "/scene" in got["messages"]
 
 
+@pytest.mark.slow
 def test_the_live_view_listens_on_loopback_only(live_episode):
     assert live_episode["client"]["listening"] == ["127.0.0.1"]
     assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
@@ -197,6 +200,7 @@ def test_a_live_host_beyond_loopback_is_warned_about(capsys):
     assert proc.returncode == 2 and "'70000' is invalid: expected a TCP port in [0, 65535]" in proc.stderr
 
 
+@pytest.mark.slow
 def test_run_draws_one_live_status_line_on_a_terminal(live_episode):
     text = live_episode["terminal"]
     assert "\r" in text and "decisions/s" in text and "nearest defender" in text and "model it" in text
@@ -221,6 +225,7 @@ def test_status_text_reads_the_state_and_the_diagnostics():
     assert status_text(world, "", {"decisions_per_s": "junk"}, {}).startswith("starting, tick 120")
 
 
+@pytest.mark.slow
 def test_render_animates_the_recording_as_a_gif(live_episode, tmp_path):
     out = tmp_path / "run.gif"
     proc = subprocess.run(
@@ -250,6 +255,7 @@ def test_render_animates_the_recording_as_a_gif(live_episode, tmp_path):
     assert f"{gif.n_frames} frames" in proc.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg is not installed (Debian: apt install ffmpeg)")
 def test_render_writes_an_mp4_through_ffmpeg(live_episode, tmp_path):
     out = tmp_path / "run.mp4"

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
+from attacker_planner.episode_graph import OBSERVE_TICKS
 from attacker_planner.naive import flee_accel
 from swarm_infiltration.experiments.offline import ExactMembers, OfflineEpisode
 from swarm_sim.random_scenario import random_scenario
-from swarm_sim.scenario import load_scenario
+from swarm_sim.scenario import TICKS_PER_SECOND, load_scenario
 from swarm_sim.world import Outcome, reset, step
 
 
@@ -36,10 +37,12 @@ def test_slow_decisions_leave_the_old_command_in_force():
     assert slow["decisions"] == pytest.approx(slow["ticks"] / 6, abs=1)  # 0.1 s = 6 ticks per decision
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("planner", ["dss1_cem", "has_cem"])
-def test_a_learning_planner_plays_a_random_scenario_and_reports_its_model(planner):
-    row = OfflineEpisode(random_scenario(2), 40, planner, time_limit_s=40.0).run()
-    assert row["outcome"] in {o.value for o in Outcome}
+def test_a_learning_planner_reaches_the_target_of_a_random_scenario_and_reports_its_model(planner):
+    row = OfflineEpisode(random_scenario(2), 40, planner, time_limit_s=120.0).run()
+    assert row["outcome"] == Outcome.REACHED.value, row
+    assert row["time_to_target_s"] > OBSERVE_TICKS / TICKS_PER_SECOND  # it went only once it had learned
     assert row["decisions"] > 100 and row["model_updates"] > 10
     assert row["no_model"] <= 5 and row["naive_fallbacks"] == 0
     if planner == "has_cem":
