@@ -4,7 +4,7 @@ simulation, extended between re-anchors as in the planner node, then collisions 
 straightforward numpy implementation of the same cycle (Python loop over ticks, brute-force distances) in the
 same run. One core.
 
-Then the sequence search (``search:=cem``) beside the paper's cycle, as the planner node runs it: a whole
+Then the sequence search (planners ``*_cem``) beside the paper's cycle, as the planner node runs it: a whole
 cycle (the forecast, the hazard, the anytime cross-entropy search within ``--budget-ms``, the interaction-aware
 re-scoring for DSS), cycles 1 tick apart with the attacker at the swarm's edge; median, p95 and worst cycle,
 and the candidates weighed per cycle. HAS plans with the planner's default member forecast (the patrol's
