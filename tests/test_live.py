@@ -25,7 +25,7 @@ from PIL import Image
 
 from swarm_infiltration.cli import parser
 from swarm_infiltration.launch.progress import status_text
-from swarm_infiltration.view.live import live_warning
+from swarm_infiltration.view.live import live_port_problem, live_warning
 from swarm_msgs_py.convert import WorldArrays
 from swarm_msgs_py.definitions import typestore
 from swarm_msgs_py.runtime.discovery import is_loopback
@@ -198,6 +198,19 @@ def test_a_live_host_beyond_loopback_is_warned_about(capsys):
     assert capsys.readouterr().err == ""
     proc = subprocess.run([CLI, "run", "--live-port", "70000"], capture_output=True, text=True)
     assert proc.returncode == 2 and "'70000' is invalid: expected a TCP port in [0, 65535]" in proc.stderr
+
+
+def test_a_live_port_in_use_is_one_line_that_names_a_free_one(tmp_path):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        for command in (["run"], ["replay", str(tmp_path / "none.mcap")]):
+            proc = subprocess.run([CLI, *command, "--live", "--live-port", str(port)], capture_output=True, text=True)
+            assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+            assert f"error: --live-port {port}: the port is in use on 127.0.0.1; try --live-port " in proc.stderr
+            free = int(proc.stderr.split("try --live-port ")[1])
+            assert free != port and live_port_problem("127.0.0.1", free) is None
 
 
 @pytest.mark.slow

@@ -199,8 +199,12 @@ def run_command(args: argparse.Namespace) -> int:
         EpisodeInterruptedError,
         EpisodeLauncher,
     )
-    from swarm_infiltration.view.live import live_warning
+    from swarm_infiltration.view.live import live_port_problem, live_warning
 
+    problem = live_port_problem(args.live_host, args.live_port) if args.live else None
+    if problem:
+        print(f"swarm-infiltration run: error: {problem}", file=sys.stderr)
+        return 2
     config = EpisodeConfig(
         scenario=args.scenario,
         defenders=args.defenders,

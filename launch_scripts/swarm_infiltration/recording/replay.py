@@ -13,7 +13,7 @@ from collections import defaultdict
 
 from swarm_infiltration.launch.launcher import exit_description
 from swarm_infiltration.recording.bag import Recording, RecordingError, read_recording
-from swarm_infiltration.view.live import live_warning
+from swarm_infiltration.view.live import live_port_problem, live_warning
 from swarm_msgs_py.runtime import Context, Node, message_type
 from swarm_msgs_py.runtime.discovery import discovery_from_env
 from swarm_msgs_py.topics import BY_NAME
@@ -54,6 +54,10 @@ def replay(rec: Recording, rate: float, context: Context, viewers: int = 0) -> i
 
 
 def replay_command(args: argparse.Namespace) -> int:
+    problem = live_port_problem(args.live_host, args.live_port) if args.live else None
+    if problem:
+        print(f"swarm-infiltration replay: error: {problem}", file=sys.stderr)
+        return 2
     try:
         rec = read_recording(args.file)
         if args.topics:

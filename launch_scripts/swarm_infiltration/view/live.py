@@ -11,6 +11,8 @@ only while a client is subscribed, and a slow client loses frames in the server'
 from __future__ import annotations
 
 import argparse
+import errno
+import socket
 import sys
 from collections import Counter
 from typing import Any
@@ -60,7 +62,29 @@ def live_warning(prog: str, args: argparse.Namespace) -> None:
         )
 
 
+def live_port_problem(host: str, port: int) -> str | None:
+    """Why the live view could not listen on ``host``:``port``, in one line that names a ``--live-port`` to try;
+    None when it can (port 0: the system picks one)."""
+    if port == 0:
+        return None
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            probe.bind((host, port))
+    except OSError as exc:
+        if exc.errno != errno.EADDRINUSE:
+            return f"--live-host {host}: the live view cannot listen there ({exc.strerror})"
+        with socket.socket(family, socket.SOCK_STREAM) as spare:
+            spare.bind((host, 0))
+            free = spare.getsockname()[1]
+        return f"--live-port {port}: the port is in use on {host}; try --live-port {free}"
+    return None
+
+
 class LiveView(Node):
+    server: Any = None
+
     def __init__(self) -> None:
         super().__init__("foxglove")
         p = self.declare_parameters(PARAMETERS)
@@ -171,7 +195,8 @@ class LiveView(Node):
         self.diag_pub.publish(diagnostic_array(stamp, "foxglove", values, OK))
 
     def destroy_node(self) -> None:
-        self.server.stop()
+        if self.server is not None:  # None when the server never started
+            self.server.stop()
         super().destroy_node()
 
 
