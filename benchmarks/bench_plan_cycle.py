@@ -204,7 +204,7 @@ def main() -> None:
             f"{nd / d:>5.1f}x"
         )
     print()
-    print(f"sequence search (search:=cem), budget {args.budget_ms:g} ms, whole cycles 1 tick apart:")
+    print(f"sequence search (planners *_cem), budget {args.budget_ms:g} ms, whole cycles 1 tick apart:")
     print(
         f"{'defenders':>9} | {'model':>8} | {'cem p50 ms':>10} | {'p95 ms':>7} | {'max ms':>7} | "
         f"{'candidates':>10} | {'paper ms':>8} | {'paper / cem':>11}"
