@@ -44,6 +44,8 @@ from swarm_infiltration.experiments.sweep import (
     run_episode,
 )
 
+from conftest import REPO
+
 CLI = str(Path(sys.executable).parent / "swarm-infiltration")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -95,6 +97,15 @@ def test_plan_is_repeat_major_with_paired_seeds():
     assert [s.repeat for s in specs[:8]] == [0] * 8  # every configuration once before any second repeat
     assert {s.seed for s in specs if s.repeat == 2} == {12}
     assert specs[0].key == "medium/60/naive/10"
+
+
+def test_provenance_is_the_commit_of_this_checkout_or_the_installed_version():
+    here = Path(sweeping.__file__).resolve()
+    if REPO in here.parents:  # an editable install: the checkout's HEAD, +dirty with uncommitted changes
+        head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True).stdout
+        assert sweeping.provenance().partition("+")[0] == head.strip() and len(head.strip()) == 40
+    else:
+        assert sweeping.provenance().endswith(" (installed)")
 
 
 def test_claimed_domains_are_exclusive_and_released(tmp_path):

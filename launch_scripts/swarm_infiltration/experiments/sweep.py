@@ -160,8 +160,8 @@ def check_params(params: dict[str, list[str]]) -> None:
 def provenance() -> str:
     """The code that runs: the git commit of this checkout (``+dirty`` with uncommitted changes), or, for
     an installed package outside a checkout, its version (``0.1.0 (installed)``)."""
-    root = Path(__file__).resolve().parents[2]
-    if (root / ".git").exists():
+    root = Path(__file__).resolve().parents[3]  # <root>/launch_scripts/swarm_infiltration/experiments/
+    if (root / ".git").exists() and (root / "launch_scripts").is_dir():
         try:
             commit = subprocess.run(
                 ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, check=True, timeout=10
