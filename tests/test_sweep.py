@@ -101,7 +101,7 @@ def test_plan_is_repeat_major_with_paired_seeds():
 
 def test_provenance_is_the_commit_of_this_checkout_or_the_installed_version():
     here = Path(sweeping.__file__).resolve()
-    if REPO in here.parents:  # an editable install: the checkout's HEAD, +dirty with uncommitted changes
+    if REPO / "launch_scripts" in here.parents:  # run from the checkout: its HEAD, +dirty with uncommitted changes
         head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True).stdout
         assert sweeping.provenance().partition("+")[0] == head.strip() and len(head.strip()) == 40
     else:
