@@ -103,9 +103,7 @@ def _series(where: str, index: int, entry: Any) -> Series:
             f"{where!r}: {what} has unknown key {extra[0]!r}; a series has planner, sim_params, model_params, "
             "planner_params"
         )
-    name = entry["planner"]
-    if name not in planners():
-        raise CampaignSpecError(f"{where!r}: {what}.planner {name!r} is not a planner; choose from {_names()}")
+    name = _planner(where, f"{what}.planner", entry["planner"])
     params = {node: _params(where, f"{what}.{node}_params", entry.get(f"{node}_params")) for node in NODES}
     return Series(name, params["sim"], params["model"], params["planner"])
 
@@ -136,9 +134,14 @@ def _strings(where: str, key: str, value: Any) -> list[str]:
         raise CampaignSpecError(f"{where!r}: {key!r} is {value!r}: expected a list of names")
     if key == "planners":
         for name in value:
-            if name not in planners():
-                raise CampaignSpecError(f"{where!r}: planner {name!r} is not a planner; choose from {_names()}")
+            _planner(where, "planner", name)
     return value
+
+
+def _planner(where: str, what: str, name: Any) -> str:
+    if name not in planners():
+        raise CampaignSpecError(f"{where!r}: {what} {name!r} is not a planner; choose from {', '.join(planners())}")
+    return name
 
 
 def _params(where: str, key: str, value: Any) -> tuple[str, ...]:
@@ -152,7 +155,3 @@ def _params(where: str, key: str, value: Any) -> tuple[str, ...]:
 def _text(value: Any) -> str:
     """A value as the ``NAME:=VALUE`` text that ROS 2 reads back (as YAML) to the same value."""
     return value if isinstance(value, str) else json.dumps(value)
-
-
-def _names() -> str:
-    return ", ".join(planners())
