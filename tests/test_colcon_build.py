@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from swarm_msgs_py.definitions import custom_type_names
+
 from conftest import REPO
 
 pytestmark = pytest.mark.slow
@@ -82,4 +84,4 @@ def test_installed_executable_runs_as_ros2_run_finds_it(install_base, tmp_path):
     )
     assert where.returncode == 0, where.stderr
     module, count = where.stdout.split()
-    assert module.startswith(str(install_base)) and count == "4"
+    assert module.startswith(str(install_base)) and count == str(len(custom_type_names()))

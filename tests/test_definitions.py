@@ -16,6 +16,7 @@ def test_every_custom_type_comes_from_a_msg_file():
         "swarm_msgs/msg/EllipseForecast",
         "swarm_msgs/msg/EpisodeStatus",
         "swarm_msgs/msg/SwarmEstimate",
+        "swarm_msgs/msg/TrackedDefenders",
         "swarm_msgs/msg/WorldState",
     ]
 

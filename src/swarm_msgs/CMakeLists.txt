@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EllipseForecast.msg"
   "msg/EpisodeStatus.msg"
   "msg/SwarmEstimate.msg"
+  "msg/TrackedDefenders.msg"
   "msg/WorldState.msg"
   DEPENDENCIES std_msgs
 )

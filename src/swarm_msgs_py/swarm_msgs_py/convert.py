@@ -25,7 +25,10 @@ STAMP_LIMIT_NS = 2**31 * 1_000_000_000
 
 
 class WorldArrays(NamedTuple):
-    """A world snapshot as arrays: defender positions and velocities are (N, 2), attacker ones (2,)."""
+    """A world snapshot as arrays: defender positions and velocities are (N, 2), attacker ones (2,). A snapshot
+    sensed rather than published by the simulator (:mod:`swarm_models.perception`) also has each defender's track
+    ``ids`` (N,), stable from snapshot to snapshot, and ``position_sigma`` (N,), the standard deviation in px of
+    each position per axis; the simulator's exact snapshots have neither (None)."""
 
     tick: int
     stamp_ns: int
@@ -36,6 +39,8 @@ class WorldArrays(NamedTuple):
     target: np.ndarray
     target_radius: float
     capture_radius: float
+    ids: np.ndarray | None = None
+    position_sigma: np.ndarray | None = None
 
 
 class MalformedMessageError(ValueError):

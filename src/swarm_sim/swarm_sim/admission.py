@@ -106,6 +106,11 @@ class EpisodeAdmission:
         self.defenders = len(world.defender_pos)
         return world
 
+    def sensed(self, tick: int, now_s: float) -> None:
+        """A sensed snapshot at ``tick``, admitted by :class:`swarm_models.perception.Perception` (sensing mode has
+        no states): the newest tick that model outputs are checked against."""
+        self.states.tick, self.states.at = tick, now_s
+
     def admit_output(self, read: Callable[[Any], dict[str, Any]], msg: Any, now_s: float) -> dict[str, Any] | None:
         """A model output read by ``read`` (which returns its ``tick`` and raises
         :class:`MalformedMessageError`), arriving at ``now_s``, if it was computed from this episode's states

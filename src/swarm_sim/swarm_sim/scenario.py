@@ -19,6 +19,10 @@ from swarm_sim.params import BoidsParams
 
 TICKS_PER_SECOND = 60
 """Sim time: one tick is 1/60 s whatever the wall-clock rate (the original's frameRate(60))."""
+PX_S_PER_VELOCITY = 2 * TICKS_PER_SECOND
+"""px/s of one world velocity unit: an agent moves by about twice its velocity per tick (two half-steps)."""
+PX_S2_PER_ACCEL = PX_S_PER_VELOCITY * TICKS_PER_SECOND
+"""px/s² of one unit of commanded acceleration (added to the velocity once per tick)."""
 
 
 def tick_stamp_ns(tick: int) -> int:

@@ -11,7 +11,9 @@ with velocities left out; ``field`` is a plausible robot.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -52,6 +54,27 @@ PROFILES = {
     ),
 }
 """Named sensors: ``perfect`` (every defender, exact, every tick, with identities) and ``field``."""
+SENSING_STREAM = 7
+"""The sensing model's random stream beside the episode's seed (its draws never shift the world's)."""
+SENSING_MODES = ("off", *PROFILES)
+"""The simulator's ``sensing`` choices: off (the paper's graph on /swarm/state alone) or a profile."""
+
+
+def sensor_of(mode: str, overrides: Mapping[str, Any]) -> SensingParams | None:
+    """The sensor of ``mode`` (one of :data:`SENSING_MODES`) with ``overrides`` (a field of
+    :class:`SensingParams` -> its value; None keeps the profile's), None when off. Raises ValueError naming
+    the value and what is accepted."""
+    if mode not in SENSING_MODES:
+        raise ValueError(f"sensing {mode!r} is not known: expected one of {', '.join(SENSING_MODES)}")
+    given = {name: value for name, value in overrides.items() if value is not None}
+    if mode == "off":
+        if given:
+            name, value = next(iter(given.items()))
+            raise ValueError(
+                f"'sensing.{name}' = {value!r} needs a sensing profile: expected sensing.profile perfect or field"
+            )
+        return None
+    return replace(PROFILES[mode], **given)
 
 
 @dataclass(frozen=True)

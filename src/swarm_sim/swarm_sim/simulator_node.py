@@ -6,6 +6,14 @@ observation phase, or when it is older than ``cmd_timeout_s``), the world advanc
 goes out on /clock and /swarm/state. Poses, markers, diagnostics and garbage collection run in the slack between
 ticks, never delaying one. When the episode ends, the outcome stays latched on /episode/status for
 ``linger_s`` and the node exits 0.
+
+With ``sensing.profile:=perfect|field`` (ARCHITECTURE.md section 11; each other ``sensing.*`` parameter overrides
+the profile's) the simulator also publishes what the attacker senses, as a robot would, in metres
+(``metres_per_px``) and sim time (:mod:`swarm_sim.robot_views`): every tick the attacker's /attacker/odom, each
+frame of the sensing model (:mod:`swarm_sim.sensing`) on /attacker/detections (and /attacker/tracked_defenders with
+identities) once its latency has passed, and the target on /attacker/goal (latched). It then takes
+/attacker/cmd_accel in m/s², as a robot does. /swarm/state stays the ground truth for recording and evaluation;
+``publish_state:=false`` leaves it out altogether.
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ import numpy as np
 
 from swarm_msgs_py.convert import AccelStamped, EpisodeStatus, WorldState, header, stamp_ns
 from swarm_msgs_py.diagnostics import OK, WARN, DiagnosticArray, RollingStats, diagnostic_array
+from swarm_msgs_py.robot import Odometry, PoseStamped, TrackedDefenders
 from swarm_msgs_py.runtime import (
     QOS_BEST_EFFORT_LATEST,
     QOS_DEFAULT,
@@ -32,10 +41,18 @@ from swarm_msgs_py.runtime import (
     message_type,
     run_node,
 )
-from swarm_sim import views
+from swarm_sim import robot_views, views
 from swarm_sim.admission import MAX_DEFENDERS
 from swarm_sim.params import PARAMETER_NAMES
-from swarm_sim.scenario import TICKS_PER_SECOND, ScenarioError, load_scenario, stamp_tick, tick_stamp_ns
+from swarm_sim.scenario import (
+    PX_S2_PER_ACCEL,
+    TICKS_PER_SECOND,
+    ScenarioError,
+    load_scenario,
+    stamp_tick,
+    tick_stamp_ns,
+)
+from swarm_sim.sensing import SENSING_MODES, SENSING_STREAM, SensingModel, SensingParams, sensor_of
 from swarm_sim.world import Outcome, World, reset, step
 
 Clock = message_type("rosgraph_msgs/msg/Clock")
@@ -46,6 +63,51 @@ PHASES = {
     Outcome.CAPTURED: EpisodeStatus.PHASE_CAPTURED,
     Outcome.TIMEOUT: EpisodeStatus.PHASE_TIMEOUT,
 }
+
+SENSING_SETTINGS = {
+    "sigma_px": ("Gaussian noise per axis on each detected position, px", float, None),
+    "detection_probability": ("probability that a defender in range is detected in a frame", float, 1.0),
+    "range_px": ("detections only within this of the attacker, px (0: unlimited)", float, None),
+    "rate_hz": ("frames per second of sim time (0: every tick)", float, None),
+    "latency_ms": ("a frame reaches the attacker this long after it was measured, ms of sim time", float, None),
+    "identities": ("frames keep the defenders' identities (also on /attacker/tracked_defenders)", bool, None),
+}
+SENSING_PARAMETERS = (
+    ParameterSpec(
+        "sensing.profile",
+        "off",
+        ParameterDescriptor(
+            "what the attacker senses, published on /attacker/*: off, or a profile (ARCHITECTURE.md section 11)",
+            choices=SENSING_MODES,
+        ),
+    ),
+    *(
+        ParameterSpec(
+            f"sensing.{name}",
+            None,
+            ParameterDescriptor(f"{text}; the profile's when unset", 0.0 if kind is float else None, high),
+            kind,
+        )
+        for name, (text, kind, high) in SENSING_SETTINGS.items()
+    ),
+    ParameterSpec(
+        "metres_per_px", 1.0, ParameterDescriptor("sensing: metres of the robot-style topics per game pixel", 1e-9)
+    ),
+    ParameterSpec(
+        "publish_state",
+        True,
+        ParameterDescriptor("publish the ground truth on /swarm/state (a sensing-mode graph runs without it)"),
+    ),
+    ParameterSpec(
+        "expected_sensing_subscribers",
+        0,
+        ParameterDescriptor(
+            "sensing: tick 0 also waits until /attacker/detections and /attacker/tracked_defenders have this many "
+            "subscribers together",
+            from_value=0,
+        ),
+    ),
+)
 
 PARAMETERS = (
     ParameterSpec("scenario", "medium", ParameterDescriptor("easy, medium, hard or a YAML scenario file")),
@@ -100,6 +162,7 @@ PARAMETERS = (
         )
         for name in PARAMETER_NAMES
     ),
+    *SENSING_PARAMETERS,
 )
 
 
@@ -113,6 +176,10 @@ class Simulator(Node):
             scenario = load_scenario(p["scenario"])
         except ScenarioError as exc:
             raise UsageError(f"parameter 'scenario': {exc}") from None
+        try:
+            sensor = sensor_of(p["sensing.profile"], {name: p[f"sensing.{name}"] for name in SENSING_SETTINGS})
+        except ValueError as exc:
+            raise UsageError(f"parameter {exc}") from None
         boids = {name: p[f"boids.{name}"] for name in PARAMETER_NAMES if p[f"boids.{name}"] is not None}
         self.scenario = replace(
             scenario,
@@ -124,7 +191,9 @@ class Simulator(Node):
         self.world: World = reset(
             self.scenario, p["defenders"], np.random.default_rng(p["seed"]), p["start_bearing_deg"]
         )
-        self.state_pub = self.create_publisher(WorldState, "/swarm/state", QOS_RELIABLE_LATEST)
+        self.state_pub = (
+            self.create_publisher(WorldState, "/swarm/state", QOS_RELIABLE_LATEST) if p["publish_state"] else None
+        )
         self.clock_pub = self.create_publisher(Clock, "/clock", QOS_BEST_EFFORT_LATEST)
         self.status_pub = self.create_publisher(EpisodeStatus, "/episode/status", QOS_LATCHED)
         self.poses_pub = self.create_publisher(views.PoseArray, "/swarm/defender_poses", QOS_DEFAULT)
@@ -132,6 +201,10 @@ class Simulator(Node):
         self.markers_pub = self.create_publisher(views.MarkerArray, "/visualization/markers", QOS_DEFAULT)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
         self.create_subscription(AccelStamped, "/attacker/cmd_accel", self.on_command, QOS_RELIABLE_LATEST)
+        self.sensor: SensingModel | None = None
+        self.accel_per_unit = 1.0 if sensor is None else 1.0 / (p["metres_per_px"] * PX_S2_PER_ACCEL)
+        if sensor is not None:
+            self.start_sensing(sensor)
         self.command = np.zeros(2)
         self.command_received_ns: int | None = None
         self.counts = {"commands_received": 0, "commands_dropped": 0, "ticks_without_command": 0}
@@ -161,12 +234,42 @@ class Simulator(Node):
             build().serialize()
         views.defender_poses_cdr(self.world, stamp)
 
+    def start_sensing(self, sensor: SensingParams) -> None:
+        """The robot-style publishers, the sensing model (its own random stream beside the episode's seed) and
+        the latched goal."""
+        self.sensor = SensingModel(sensor, np.random.default_rng([self.p["seed"], SENSING_STREAM]))
+        self.odom_pub = self.create_publisher(Odometry, "/attacker/odom", QOS_RELIABLE_LATEST)
+        self.detections_pub = self.create_publisher(views.PoseArray, "/attacker/detections", QOS_RELIABLE_LATEST)
+        self.tracked_pub = self.create_publisher(TrackedDefenders, "/attacker/tracked_defenders", QOS_RELIABLE_LATEST)
+        goal_pub = self.create_publisher(PoseStamped, "/attacker/goal", QOS_LATCHED)
+        goal_pub.publish(robot_views.goal(self.scenario, self.sim_stamp_ns(), self.p["metres_per_px"]))
+
+    def publish_sensed(self, stamp: int) -> None:
+        """The attacker's odometry at ``stamp``, then every frame that has reached it by then."""
+        metres = self.p["metres_per_px"]
+        self.sensor.sense(stamp, self.world.attacker_pos, self.world.defender_pos)
+        self.odom_pub.publish(robot_views.odometry(self.world, stamp, metres))
+        for frame in self.sensor.arrived(stamp):
+            self.detections_pub.publish_raw(robot_views.detections_cdr(frame, metres))
+            if frame.ids is not None:
+                self.tracked_pub.publish(robot_views.tracked_defenders(frame, metres))
+
+    def subscribers_ready(self) -> bool:
+        """Whether every expected subscriber of /swarm/state (when it is published) and of the detections has
+        matched."""
+        if self.state_pub is not None and self.state_pub.get_subscription_count() < self.p["expected_subscribers"]:
+            return False
+        if self.sensor is None:
+            return True
+        sensed = self.detections_pub.get_subscription_count() + self.tracked_pub.get_subscription_count()
+        return sensed >= self.p["expected_sensing_subscribers"]
+
     # commands -------------------------------------------------------------------------------------------------
     def on_command(self, msg: Any) -> None:
         """A command counts if it is finite and computed from a published state no older than the command in
         effect (a command stamped in the future, or from an older state, comes from no planner of this
-        episode)."""
-        accel = np.array([msg.accel.linear.x, msg.accel.linear.y])
+        episode). In sensing mode commands come as a robot's, in m/s² (``metres_per_px``)."""
+        accel = np.array([msg.accel.linear.x, msg.accel.linear.y]) * self.accel_per_unit
         tick = stamp_tick(stamp_ns(msg.header))
         if not np.all(np.isfinite(accel)) or not self.command_tick <= tick <= self.world.tick:
             self.counts["commands_dropped"] += 1
@@ -190,7 +293,7 @@ class Simulator(Node):
         """Tick 0 waits until the expected subscribers are matched, so that nobody gets a head start."""
         if self.tick_timer is not None or self.ended_ns is not None:
             return
-        if self.state_pub.get_subscription_count() >= self.p["expected_subscribers"]:
+        if self.subscribers_ready():
             self.start_timer.cancel()
             # The garbage collector runs in the slack between ticks (idle_work), not at random inside one.
             gc.collect()
@@ -201,8 +304,9 @@ class Simulator(Node):
             self.publish_state()
         elif time.monotonic_ns() - self.started_ns > self.p["start_timeout_s"] * 1e9:
             self.get_logger().error(
-                f"only {self.state_pub.get_subscription_count()} of {self.p['expected_subscribers']} "
-                f"subscribers of /swarm/state after {self.p['start_timeout_s']:g} s; giving up"
+                f"the expected subscribers ({self.p['expected_subscribers']} of /swarm/state, "
+                f"{self.p['expected_sensing_subscribers']} of the detections) did not all match after "
+                f"{self.p['start_timeout_s']:g} s; giving up"
             )
             self.context.request_stop(1)
 
@@ -212,7 +316,10 @@ class Simulator(Node):
     def publish_state(self) -> None:
         stamp = self.sim_stamp_ns()
         self.clock_pub.publish(Clock(clock=header(stamp).stamp))
-        self.state_pub.publish(views.world_state(self.world, self.scenario, stamp))
+        if self.state_pub is not None:
+            self.state_pub.publish(views.world_state(self.world, self.scenario, stamp))
+        if self.sensor is not None:
+            self.publish_sensed(stamp)
 
     def tick(self) -> None:
         if self.ended_ns is not None:

@@ -78,15 +78,20 @@ _ROSBAGS = _RosbagsTypes()
 _DDS = SimpleNamespace(Pose=Pose, Point=Point, Quaternion=Quaternion)
 
 
-def defender_poses_cdr(world: World, stamp_ns: int) -> bytes:
-    """geometry_msgs/PoseArray of the defenders, as CDR bytes with the encapsulation header (module docstring)."""
+def poses_cdr(pos: np.ndarray, vel: np.ndarray, stamp_ns: int) -> bytes:
+    """geometry_msgs/PoseArray of ``pos`` (orientation = heading of ``vel``; none where it is zero), as CDR bytes
+    with the encapsulation header (module docstring)."""
     t = _ROSBAGS
     sec, nanosec = divmod(stamp_ns, 1_000_000_000)
     msg = t.PoseArray(
-        header=t.Header(stamp=t.Time(sec=sec, nanosec=nanosec), frame_id=FRAME_ID),
-        poses=_poses(world.defender_pos, world.defender_vel, t),
+        header=t.Header(stamp=t.Time(sec=sec, nanosec=nanosec), frame_id=FRAME_ID), poses=_poses(pos, vel, t)
     )
     return bytes(t.store.serialize_cdr(msg, "geometry_msgs/msg/PoseArray"))
+
+
+def defender_poses_cdr(world: World, stamp_ns: int) -> bytes:
+    """geometry_msgs/PoseArray of the defenders, as CDR bytes."""
+    return poses_cdr(world.defender_pos, world.defender_vel, stamp_ns)
 
 
 def path_cdr(points: np.ndarray, stamp_ns: int) -> bytes:
