@@ -22,7 +22,7 @@ def straight_lines(rng: np.random.Generator, n: int = 6) -> tuple[np.ndarray, np
 def test_constant_velocity_targets_become_tracks_better_than_one_detection():
     rng = np.random.default_rng(0)
     start, velocity = straight_lines(rng)
-    tracker = Tracker(sigma_px=2.0)
+    tracker = Tracker(sigma_px=2.0, accel_sigma=50.0)  # targets that do not turn
     for k in range(90):  # 3 s at 30 Hz, each frame in another order
         truth = start + velocity * k / 30
         tracks = tracker.update(k * S // 30, (truth + rng.normal(0.0, 2.0, truth.shape))[rng.permutation(6)])
@@ -36,7 +36,7 @@ def test_constant_velocity_targets_become_tracks_better_than_one_detection():
 def test_identities_are_kept_and_missing_targets_coast_then_are_forgotten():
     rng = np.random.default_rng(1)
     start, velocity = straight_lines(rng, 3)
-    tracker = Tracker(sigma_px=1.0, forget_s=0.5)
+    tracker = Tracker(sigma_px=1.0, forget_s=0.5, report_s=0.5)
     for k in range(20):
         tracks = tracker.update(k * S // 20, start + velocity * k / 20, ids=np.array([7, 8, 9]))
     assert list(tracks.ids) == [7, 8, 9]
@@ -46,6 +46,27 @@ def test_identities_are_kept_and_missing_targets_coast_then_are_forgotten():
     assert tracks.unseen_s[coasting] == pytest.approx(0.45) and tracks.cov[coasting, 0, 0] > 10 * tracks.cov[0, 0, 0]
     tracks = tracker.update(30 * S // 20, np.zeros((0, 2)), ids=np.zeros(0))  # an empty frame is normal input
     assert list(tracks.ids) == [7, 9]  # 8 unseen for more than 0.5 s
+
+
+def test_a_coasting_track_is_kept_to_reacquire_its_target_but_reported_only_while_fresh():
+    tracker = Tracker(sigma_px=1.0, forget_s=1.0, report_s=0.2)
+    for k in range(10):
+        tracks = tracker.update(k * S // 20, np.array([[10.0 * k, 0.0]]))
+    assert len(tracks.ids) == 1
+    for k in range(10, 16):  # 0.3 s unseen: kept, not reported
+        tracks = tracker.update(k * S // 20, np.zeros((0, 2)))
+    assert len(tracks.ids) == 0 and len(tracker.state_) == 1
+    tracks = tracker.update(16 * S // 20, np.array([[160.0, 0.0]]))  # re-acquired by its own track
+    assert len(tracks.ids) == 1 and len(tracker.state_) == 1
+
+
+def test_a_detection_inside_a_tracks_gate_starts_no_duplicate():
+    tracker = Tracker(sigma_px=2.0)
+    for k in range(5):
+        tracks = tracker.update(k * S // 30, np.array([[100.0, 100.0]]))
+    for k in range(5, 9):  # the target seen twice in every frame
+        tracks = tracker.update(k * S // 30, np.array([[100.0, 100.0], [101.5, 100.0]]))
+    assert len(tracks.ids) == 1 and len(tracker.state_) == 1
 
 
 def test_a_stray_detection_leaves_no_track_and_old_frames_are_refused():

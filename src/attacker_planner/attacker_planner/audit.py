@@ -1,9 +1,12 @@
 """The model's own forecast error by lookahead, measured on-line against what the swarm then did (the margin
 of the sequence planner's clearance term; beyond the paper).
 
-Every ``every`` ticks a snapshot of the forecast the planner used is kept; when the swarm is observed
-``lag`` ticks after a snapshot, for each lag of ``lags``, the forecast's error at that lag is measured and
-folded into a running estimate (exponential moving average). The error is model-specific:
+Every ``every`` ticks a snapshot of the forecast the planner used is kept; the first time the swarm is observed
+``lag`` or more ticks after a snapshot, for each lag of ``lags``, the forecast's error there is measured and
+folded into that lag's running estimate (exponential moving average): every tick with the simulator's states,
+the first frame at or after it at a sensor's rate (sensing mode, ARCHITECTURE.md section 11). With the tracks'
+identities (sensing mode), only the defenders the snapshot's state held are measured: one that has come into
+view since was not in the forecast, and says nothing of its error. The error is model-specific:
 
 - DSS (:func:`defender_error`): the ``quantile`` of the distance from each observed defender to the nearest
   forecast defender, so the forecast swarm's members, not their identities, count;
@@ -69,20 +72,26 @@ class ForecastAudit:
     error_: dict[int, float] = field(default_factory=dict)
     measurements_: int = 0
 
-    def record(self, tick: int, forecast: np.ndarray) -> None:
-        """Keep ``forecast`` (indexed by lag - 1) made at ``tick``, every ``every`` ticks."""
+    def record(self, tick: int, forecast: np.ndarray, ids: np.ndarray | None = None) -> None:
+        """Keep ``forecast`` (indexed by lag - 1) made at ``tick`` from a state of the defenders ``ids`` (None:
+        the simulator's whole swarm), every ``every`` ticks."""
         if self.snapshots_ and tick - self.snapshots_[-1][0] < self.every:
             return
-        self.snapshots_.append((tick, forecast[: max(self.lags)].copy()))
+        self.snapshots_.append((tick, forecast[: max(self.lags)].copy(), ids, set()))
         while self.snapshots_ and tick - self.snapshots_[0][0] > max(self.lags):
             self.snapshots_.popleft()
 
-    def observe(self, tick: int, defenders: np.ndarray) -> None:
-        """Measure every kept snapshot that is exactly one of ``lags`` ticks old."""
-        for made, forecast in self.snapshots_:
-            lag = tick - made
-            if lag in self.lags and lag <= len(forecast):
-                error = self.error_fn(forecast[lag - 1], defenders)
+    def observe(self, tick: int, defenders: np.ndarray, ids: np.ndarray | None = None) -> None:
+        """Measure every kept snapshot at each lag of ``lags`` that it has reached and not been measured at
+        (its forecast at ``tick``: at that lag itself when every tick is observed)."""
+        for made, forecast, made_ids, measured in self.snapshots_:
+            elapsed = tick - made
+            for lag in self.lags:
+                if lag in measured or lag > elapsed or elapsed > len(forecast):
+                    continue
+                measured.add(lag)
+                seen = defenders if ids is None or made_ids is None else defenders[np.isin(ids, made_ids)]
+                error = self.error_fn(forecast[elapsed - 1], seen)
                 old = self.error_.get(lag)
                 self.error_[lag] = error if old is None else old + self.smoothing * (error - old)
                 self.measurements_ += 1

@@ -19,16 +19,15 @@ NAIVE_ACCEL = 0.5
 START_TIMEOUT_S = 180.0
 
 
-def observe_ticks(planner: str) -> int:
-    """Ticks the episode observes before the attacker may move: l for a planner on a model, else 0."""
-    return OBSERVE_TICKS if planner_spec(planner).learns else 0
-
-
-def episode_settings(planner: str) -> dict[str, Any]:
+def episode_settings(planner: str, sensed: bool = False) -> dict[str, Any]:
     """What the episode's world takes from its planner: the observation phase and the attacker's largest
-    acceleration."""
+    acceleration. With ``sensed`` (sensing mode, ARCHITECTURE.md section 11) there is no still observation
+    phase: the planner approaches and holds by itself (:mod:`attacker_planner.approach`)."""
     learns = planner_spec(planner).learns
-    return {"observe_ticks": OBSERVE_TICKS if learns else 0, "max_accel": MODEL_ACCEL if learns else NAIVE_ACCEL}
+    return {
+        "observe_ticks": OBSERVE_TICKS if learns and not sensed else 0,
+        "max_accel": MODEL_ACCEL if learns else NAIVE_ACCEL,
+    }
 
 
 def node_parameters(
@@ -40,24 +39,37 @@ def node_parameters(
     time_limit_s: float,
     start_bearing_deg: float | None = None,
     recorders: int = 0,
+    sensing: dict[str, Any] | None = None,
+    perception: dict[str, Any] | None = None,
 ) -> dict[str, dict[str, Any]]:
     """The parameters of the simulator, the model (planners on a model only) and the planner node of one
-    episode; ``recorders`` is how many recorders also subscribe to /swarm/state before tick 0."""
+    episode; ``recorders`` is how many recorders also subscribe to /swarm/state before tick 0.
+
+    Sensing mode (ARCHITECTURE.md section 11): ``sensing`` holds the simulator's sensing parameters (``sensing``,
+    ``sensing.*``, ``metres_per_px``) and ``perception`` the model's and planner's input parameters that match
+    them (:func:`swarm_models.perception.perception_params`); both nodes then take ``input:=detections`` and
+    tick 0 waits for their subscriptions to the detections instead of /swarm/state."""
     spec = planner_spec(planner)
+    sensed = sensing is not None
+    takers = 1 + spec.learns
     sim: dict[str, Any] = {
         "scenario": scenario,
         "defenders": defenders,
         "seed": seed,
         "rate_hz": rate_hz,
         "time_limit_s": time_limit_s,
-        **episode_settings(planner),
+        **episode_settings(planner, sensed),
         "start_timeout_s": START_TIMEOUT_S,
-        "expected_subscribers": 1 + spec.learns + recorders,
+        "expected_subscribers": recorders + (0 if sensed else takers),
     }
     if start_bearing_deg is not None:
         sim["start_bearing_deg"] = start_bearing_deg
+    inputs: dict[str, Any] = {}
+    if sensed:
+        sim.update(sensing, expected_sensing_subscribers=takers)
+        inputs = {"input": "detections", **(perception or {})}
     nodes = {"simulator": sim}
     if spec.learns:
-        nodes["model"] = {"model": spec.model, "seed": seed}
-    nodes["planner"] = {"planner": planner, "seed": seed}
+        nodes["model"] = {"model": spec.model, "seed": seed, **inputs}
+    nodes["planner"] = {"planner": planner, "seed": seed, **inputs}
     return nodes

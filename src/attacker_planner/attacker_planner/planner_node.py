@@ -11,6 +11,11 @@ on /attacker/plan (nav_msgs/Path, ``plan_rate_hz``) for viewers such as Foxglove
 outputs that do not fit the episode (:mod:`swarm_sim.admission`) are dropped and counted by cause. The
 parameters are the common ones and every registered planner's settings (one spec per name); those a planner
 marks live can change while it runs (``ros2 param set``), the others are read at start.
+
+``input:=detections`` plans from what a robot senses instead of /swarm/state (ARCHITECTURE.md section 11,
+:mod:`swarm_models.sensed_input`): no still observation phase (a planner on a model approaches and holds until
+the model's first output, :mod:`attacker_planner.approach`), commands in SI units (m/s², and m/s on
+/attacker/cmd_vel with ``cmd_vel:=true``) through ``metres_per_px``.
 """
 
 from __future__ import annotations
@@ -24,9 +29,14 @@ from typing import Any
 import numba
 import numpy as np
 
+from attacker_planner.approach import ApproachParams, SensedPlanner, steer_velocity
+from attacker_planner.episode_graph import MODEL_ACCEL
 from attacker_planner.registry import planner, planners
+from swarm_models.perception import Perception
+from swarm_models.sensed_input import input_parameters, subscribe_sensed
 from swarm_msgs_py.convert import AccelStamped, EpisodeStatus, WorldState, header
 from swarm_msgs_py.diagnostics import OK, WARN, DiagnosticArray, RollingStats, diagnostic_array
+from swarm_msgs_py.robot import Twist
 from swarm_msgs_py.runtime import (
     QOS_DEFAULT,
     QOS_LATCHED,
@@ -37,9 +47,10 @@ from swarm_msgs_py.runtime import (
     message_type,
     run_node,
 )
-from swarm_msgs_py.runtime.parameters import union_of
-from swarm_msgs_py.settings import live_settings
+from swarm_msgs_py.runtime.parameters import specs_of, union_of
+from swarm_msgs_py.settings import live_settings, with_values
 from swarm_sim.admission import EpisodeAdmission
+from swarm_sim.scenario import PX_S2_PER_ACCEL, PX_S_PER_VELOCITY
 from swarm_sim.views import path_cdr
 
 
@@ -66,7 +77,19 @@ def parameters() -> tuple[ParameterSpec, ...]:
             ),
         ),
     )
-    return union_of(common, planners().values(), "planner")
+    sensed = (
+        *input_parameters(),
+        ParameterSpec(
+            "cmd_vel",
+            False,
+            ParameterDescriptor(
+                "input detections: also publish /attacker/cmd_vel (geometry_msgs/Twist, m/s) for velocity-controlled "
+                "robots"
+            ),
+        ),
+        *specs_of(ApproachParams),
+    )
+    return union_of((*common, *sensed), planners().values(), "planner")
 
 
 def defaults() -> dict[str, object]:
@@ -97,17 +120,26 @@ class PlannerNode(Node):
         self.kind = p["planner"]
         spec = planner(self.kind)
         self.learns = spec.learns
+        self.sensed = p["input"] == "detections"
         self.decider = spec.build(p, p["seed"])
+        if self.sensed and self.learns:
+            self.decider = SensedPlanner(self.decider, with_values(ApproachParams, p), MODEL_ACCEL)
         self.decider.warm_up()  # before subscribing: the world's tick 0 waits for this node's subscription
         for name in live_settings(spec.params_class):
             self.allow_live_change(name, partial(self.decider.tune, name))
         self.cmd = self.create_publisher(AccelStamped, "/attacker/cmd_accel", QOS_RELIABLE_LATEST)
+        self.cmd_vel = self.create_publisher(Twist, "/attacker/cmd_vel", QOS_RELIABLE_LATEST) if p["cmd_vel"] else None
+        self.metres_per_px = p["metres_per_px"] if self.sensed else None
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
         self.plan_pub = self.create_publisher(Path, "/attacker/plan", QOS_DEFAULT)
         self.plan_every_s = 1.0 / p["plan_rate_hz"] if p["plan_rate_hz"] > 0 else math.inf
         self.plan_published = -math.inf
-        self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST, sent_at=True)
-        self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED.with_depth(16))
+        self.perception: Perception | None = None
+        if self.sensed:
+            self.perception = subscribe_sensed(self, p, self.on_snapshot)
+        else:
+            self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST, sent_at=True)
+            self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED.with_depth(16))
         model = spec.model_spec
         if model is not None:
             self.read_model = model.read
@@ -117,7 +149,7 @@ class PlannerNode(Node):
         self.state: Any = None
         self.model: Any = None
         self.phase = EpisodeStatus.PHASE_OBSERVING
-        self.planned_tick = -1
+        self.planned_stamp = -1
         self.episode = EpisodeAdmission()
         self.counts = {"decisions": 0, "holds": 0, "status_dropped": 0}
         self.candidates = RollingStats(300)
@@ -129,10 +161,17 @@ class PlannerNode(Node):
 
     def on_state(self, msg: Any, sent_ns: int) -> None:
         world = self.episode.admit_state(msg, sent_ns / 1e9)
-        if world is None:
-            return
+        if world is not None:
+            self.on_state_admitted(world)
+
+    def on_state_admitted(self, world: Any) -> None:
         self.state = world
         self.decider.observe(world)
+
+    def on_snapshot(self, world: Any) -> None:
+        """A sensed snapshot (``input:=detections``): planned from as a state is."""
+        self.episode.sensed(world.tick, time.time())
+        self.on_state_admitted(world)
 
     def on_status(self, msg: Any) -> None:
         if msg.phase not in PHASES:
@@ -148,15 +187,13 @@ class PlannerNode(Node):
     def decide(self) -> None:
         """One decision from the newest state (each state is planned from at most once)."""
         world = self.state
-        if world is None or world.tick == self.planned_tick:
+        if world is None or world.stamp_ns == self.planned_stamp:
             return
-        self.planned_tick = world.tick
+        self.planned_stamp = world.stamp_ns
         t0 = time.perf_counter()
-        holding = self.learns and self.phase == EpisodeStatus.PHASE_OBSERVING
+        holding = self.learns and not self.sensed and self.phase == EpisodeStatus.PHASE_OBSERVING
         accel = np.zeros(2) if holding else self.decider.plan(world, self.model, time.perf_counter)
-        msg = AccelStamped(header=header(world.stamp_ns))
-        msg.accel.linear.x, msg.accel.linear.y = float(accel[0]), float(accel[1])
-        self.cmd.publish(msg)
+        self.publish_command(world, np.asarray(accel, dtype=np.float64))
         if holding:  # holds are not decisions: rates and cycle times describe the acting phase only
             self.counts["holds"] += 1
             return
@@ -170,18 +207,34 @@ class PlannerNode(Node):
         if self.last_decision - self.plan_published >= self.plan_every_s:
             self.publish_plan(world)
 
+    def publish_command(self, world: Any, accel: np.ndarray) -> None:
+        """/attacker/cmd_accel (and /attacker/cmd_vel when asked): in the game's units from states, in the
+        robot's SI units (metres_per_px) from sensed snapshots; stamped with the input's stamp."""
+        scale = 1.0 if self.metres_per_px is None else self.metres_per_px * PX_S2_PER_ACCEL
+        msg = AccelStamped(header=header(world.stamp_ns))
+        msg.accel.linear.x, msg.accel.linear.y = float(accel[0] * scale), float(accel[1] * scale)
+        self.cmd.publish(msg)
+        if self.cmd_vel is not None:
+            velocity = steer_velocity(world.attacker_vel, accel) * PX_S_PER_VELOCITY * (self.metres_per_px or 1.0)
+            twist = Twist()
+            twist.linear.x, twist.linear.y = float(velocity[0]), float(velocity[1])
+            self.cmd_vel.publish(twist)
+
     def publish_plan(self, world: Any) -> None:
         """The chosen plan's path (at most :data:`PLAN_POSES` poses along it) on /attacker/plan."""
         path = self.decider.planned_path(world)
         if path is None or len(path) == 0:
             return
         step = -(-len(path) // PLAN_POSES)
-        self.plan_pub.publish_raw(path_cdr(np.vstack([world.attacker_pos, path[step - 1 :: step]]), world.stamp_ns))
+        points = np.vstack([world.attacker_pos, path[step - 1 :: step]]) * (self.metres_per_px or 1.0)
+        self.plan_pub.publish_raw(path_cdr(points, world.stamp_ns))
         self.plan_published = self.last_decision
 
     def publish_diagnostics(self) -> None:
         span = self.last_decision - self.first_decision if self.first_decision is not None else 0.0
         counts = {**self.counts, **self.decider.counts, **self.episode.counts()}
+        if self.perception is not None:
+            counts.update(self.perception.counts())
         counts["dropped.undecodable"] = self.undecodable()
         values = {
             "planner": self.kind,

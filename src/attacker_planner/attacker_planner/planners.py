@@ -313,7 +313,7 @@ class SequenceSearch(BasePlanner):
         """A model output for the warm-up world."""
 
     def observe(self, world: Any) -> None:
-        self.sequence.observe(world.tick, world.defender_pos, world.defender_vel)
+        self.sequence.observe(world.tick, world.defender_pos, world.defender_vel, world.ids)
 
     def plan(self, world: Any, output: dict[str, Any] | None, clock: Clock) -> np.ndarray:
         if output is None:

@@ -125,9 +125,11 @@ class DSSSequence:
         self.near = SwarmForecast(self.fresh_ticks, self.fresh_every, chunk=self.fresh_ticks // 2)
         self.audit = ForecastAudit(defender_error)
 
-    def observe(self, tick: int, defender_pos: np.ndarray, defender_vel: np.ndarray) -> None:
-        """Measure the forecasts made earlier against the swarm observed at ``tick``."""
-        self.audit.observe(tick, defender_pos)
+    def observe(
+        self, tick: int, defender_pos: np.ndarray, defender_vel: np.ndarray, ids: np.ndarray | None = None
+    ) -> None:
+        """Measure the forecasts made earlier against the swarm observed at ``tick`` (``ids``: its tracks')."""
+        self.audit.observe(tick, defender_pos, ids)
 
     def plan(self, world: Any, output: dict[str, Any], clock: Callable | None) -> SequencePlan:
         """A plan against the estimate ``output`` (params, waypoints, current waypoint index)."""
@@ -138,7 +140,7 @@ class DSSSequence:
         fresh = min(self.fresh_ticks, len(defenders))
         if fresh and len(world.defender_pos):
             defenders = np.concatenate([self.near.positions(*state)[:fresh], defenders[fresh:]])
-        self.audit.record(world.tick, defenders)
+        self.audit.record(world.tick, defenders, world.ids)
 
         def resimulate(accels: np.ndarray) -> np.ndarray:
             return interaction_forecast(
@@ -187,9 +189,11 @@ class HASSequence:
         lags = tuple(lag for lag in (5, 10, 20, 30, 45, 60, 90) if lag < self.reflex_ticks) + (self.reflex_ticks,)
         self.reflex_audit = ForecastAudit(defender_error, lags=lags, every=5, prior_per_tick=0.3)
 
-    def observe(self, tick: int, defender_pos: np.ndarray, defender_vel: np.ndarray) -> None:
-        self.audit.observe(tick, defender_pos)
-        self.reflex_audit.observe(tick, defender_pos)
+    def observe(
+        self, tick: int, defender_pos: np.ndarray, defender_vel: np.ndarray, ids: np.ndarray | None = None
+    ) -> None:
+        self.audit.observe(tick, defender_pos, ids)
+        self.reflex_audit.observe(tick, defender_pos, ids)
         self.members.observe(tick, defender_pos, defender_vel)
 
     def ellipses(self, tick: int, source_tick: int, forecast: np.ndarray) -> np.ndarray:
@@ -206,9 +210,9 @@ class HASSequence:
         if world.tick - source_tick > self.stale_ticks:
             self.stale_ += 1
         ellipses = self.ellipses(world.tick, source_tick, forecast)
-        self.audit.record(world.tick, ellipses)
+        self.audit.record(world.tick, ellipses, world.ids)
         reflex = self.members(world, self.reflex_ticks)
-        self.reflex_audit.record(world.tick, reflex)
+        self.reflex_audit.record(world.tick, reflex, world.ids)
         hazard = EllipseHazard(
             ellipses,
             self.audit.margin(self.planner.horizon),

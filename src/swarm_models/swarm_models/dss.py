@@ -24,6 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from swarm_models.sampling import GridSampler
 from swarm_models.waypoint_inference import WaypointTracker
 from swarm_models.waypoints import current_waypoint, simplify
 from swarm_sim.params import PARAMETER_INDEX, BoidsParams
@@ -79,13 +80,21 @@ class WaypointLearner:
     lookahead_px: float = 120.0
     samples_: list = field(default_factory=list)
     waypoints_: np.ndarray | None = None
+    grid_: GridSampler = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.grid_ = GridSampler(self.every)
 
     def observe(self, positions: np.ndarray, tick: int) -> None:
+        """Sample the centroid on the grid (:class:`~swarm_models.sampling.GridSampler`) for ``observe_ticks`` from
+        the first state seen (tick 0 for the simulator's; the first sighting in sensing mode)."""
         if self.waypoints_ is not None:
             return
-        if tick % self.every == 0 and tick < self.observe_ticks:
+        sampled = self.grid_.take(tick)
+        end = self.grid_.start_ + self.observe_ticks
+        if sampled and tick < end:
             self.samples_.append(positions.mean(axis=0))
-        if tick >= self.observe_ticks and len(self.samples_) >= 2:
+        if tick >= end and len(self.samples_) >= 2:
             self.waypoints_ = simplify(np.array(self.samples_), self.beta_deg)
 
     def current(self, positions: np.ndarray, velocities: np.ndarray) -> int:
@@ -186,13 +195,14 @@ class ParameterLearner:
             batch[i * n : (i + 1) * n, PARAMETER_INDEX[name]] = draws[i]
         return draws, batch
 
-    def iterate(self, start_pos, start_vel, end_pos, waypoints, waypoint_index) -> None:
-        """One learning iteration from the state ``horizon`` ticks ago to the positions observed now, the
-        simulated defenders steering to ``waypoints`` from ``waypoint_index`` on."""
+    def iterate(self, start_pos, start_vel, end_pos, waypoints, waypoint_index, ticks: int | None = None) -> None:
+        """One learning iteration from the state ``ticks`` (default ``horizon``) ticks ago to the positions
+        observed now, the simulated defenders steering to ``waypoints`` from ``waypoint_index`` on."""
         draws, batch = self.candidates()
         m, n = draws.shape
+        ticks = self.horizon if ticks is None else ticks
         errors = final_errors(
-            start_pos, start_vel, waypoint_index, waypoints, batch, self.horizon, self.waypoint_radius, end_pos
+            start_pos, start_vel, waypoint_index, waypoints, batch, ticks, self.waypoint_radius, end_pos
         ).reshape(m, n, -1)  # (m, n, defenders)
         for i, name in enumerate(self.learned):
             self.estimate_[name] = self._update(name, draws[i], errors[i])
@@ -282,14 +292,35 @@ class DSSModel:
         self.states_ = deque(maxlen=4 * self.horizon)
         self.window_errors_ = deque(maxlen=WINDOWS_REMEMBERED)
 
-    def observe(self, tick: int, positions: np.ndarray, velocities: np.ndarray) -> None:
+    def observe(self, tick: int, positions: np.ndarray, velocities: np.ndarray, ids: np.ndarray | None = None) -> None:
+        """Take a state; ``ids`` are the defenders' track ids when they were sensed (ARCHITECTURE.md section 11:
+        the defenders seen change from state to state), None for the simulator's whole swarm."""
         if len(positions) == 0:
             return  # no swarm, nothing to learn from
         self.waypoints.observe(positions, tick)
-        if self.infer_waypoints:
+        if self.infer_waypoints and ids is None:  # it needs exact states (module waypoint_inference)
             self.tracker.observe(tick, positions, velocities)
         if not self.states_ or tick > self.states_[-1][0]:
-            self.states_.append((tick, positions, velocities))
+            self.states_.append((tick, positions, velocities, ids))
+
+    def window(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
+        """The newest learning window: (ticks, start positions, start velocities, end positions) of the defenders
+        in both its states. It starts at the newest state at least ``horizon`` ticks before the newest one and at
+        most twice that (states come every tick from the simulator, at the sensor's rate when sensed); with
+        ids, only the defenders seen in both states, matched by id. None without such a state."""
+        tick, end_pos, _, end_ids = self.states_[-1]
+        start = next((s for s in reversed(self.states_) if s[0] <= tick - self.horizon), None)
+        if start is None or tick - start[0] > 2 * self.horizon or len(end_pos) == 0:
+            return None
+        start_tick, pos, vel, start_ids = start
+        if end_ids is not None and start_ids is not None:
+            _, a, b = np.intersect1d(start_ids, end_ids, assume_unique=True, return_indices=True)
+            if len(a) < 2:
+                return None
+            pos, vel, end_pos = pos[a], vel[a], end_pos[b]
+        elif len(pos) != len(end_pos):
+            return None
+        return tick - start_tick, pos, vel, end_pos
 
     def ready(self) -> bool:
         return self.waypoints.waypoints_ is not None and len(self.waypoints.waypoints_) >= 1
@@ -308,21 +339,20 @@ class DSSModel:
         """
         if not self.ready() or not self.states_:
             return False
-        tick, end_pos, _ = self.states_[-1]
-        start = next((s for s in self.states_ if s[0] == tick - self.horizon), None)
-        if start is None or len(end_pos) == 0:
+        window = self.window()
+        if window is None:
             return False
-        start_tick, pos, vel = start
-        index = self.tracker.index_at(start_tick)  # None without inference: the tracker then sees nothing
+        ticks, pos, vel, end_pos = window
+        index = self.tracker.index_at(self.states_[-1][0] - ticks)  # None without inference: it sees nothing
         if index is not None:
-            self.learner.iterate(pos, vel, end_pos, self.tracker.waypoints, index)
+            self.learner.iterate(pos, vel, end_pos, self.tracker.waypoints, index, ticks)
             return True
         anchor = self.waypoints.waypoints_[self.waypoints.current(pos, vel)]
-        target = self.target.refine(pos, vel, end_pos, anchor, self.learner.params(), self.horizon)
+        target = self.target.refine(pos, vel, end_pos, anchor, self.learner.params(), ticks)
         self.window_errors_.append(self.target.error_)
         if VARIANTS[self.variant].selective and self.target.error_ > np.median(self.window_errors_):
             return True
-        self.learner.iterate(pos, vel, end_pos, target[None], 0)
+        self.learner.iterate(pos, vel, end_pos, target[None], 0, ticks)
         return True
 
     def estimated_waypoints(self) -> tuple[np.ndarray, int]:
@@ -330,7 +360,7 @@ class DSSModel:
         unknown): the inferred ones when known, otherwise W~ and the paper's current-waypoint estimate."""
         if not self.ready() or not self.states_:
             return np.empty((0, 2)), -1
-        _, pos, vel = self.states_[-1]
+        _, pos, vel, _ = self.states_[-1]
         inferred = self.tracker.current(pos)
         if inferred is not None:
             return self.tracker.waypoints, inferred

@@ -6,7 +6,8 @@
 iteration (paper 3.2). Each cycle starts from the
 newest state; all states are kept in a deep reader queue, so the learners never miss one while a cycle runs.
 States that do not fit the episode (older ticks, another swarm size, ...: :mod:`swarm_sim.admission`) are
-dropped and counted by cause.
+dropped and counted by cause. ``input:=detections`` learns from what a robot senses instead
+(:mod:`swarm_models.sensed_input`, ARCHITECTURE.md section 11).
 Cycle times, fit failures, cut-offs and order switches (HAS), the estimates, the drive target's error and the
 waypoint inference's counts (DSS) go to /diagnostics. ``waypoints:=centroid`` makes DSS use only the paper's
 W~ (see :mod:`swarm_models.dss`).
@@ -20,7 +21,9 @@ from typing import Any
 
 import numba
 
+from swarm_models.perception import Perception
 from swarm_models.registry import model, models
+from swarm_models.sensed_input import input_parameters, subscribe_sensed
 from swarm_msgs_py.convert import WorldState
 from swarm_msgs_py.diagnostics import OK, WARN, DiagnosticArray, RollingStats, diagnostic_array
 from swarm_msgs_py.runtime import (
@@ -35,7 +38,6 @@ from swarm_msgs_py.runtime import (
 )
 from swarm_msgs_py.runtime.parameters import union_of
 from swarm_sim.admission import EpisodeAdmission
-from swarm_sim.scenario import tick_stamp_ns
 
 STATE_QUEUE = QoSProfile(depth=256)
 """Deep enough to hold every state that arrives while a learning cycle runs."""
@@ -57,7 +59,7 @@ def parameters() -> tuple[ParameterSpec, ...]:
             ),
         ),
     )
-    return union_of(common, models().values(), "model")
+    return union_of((*common, *input_parameters()), models().values(), "model")
 
 
 class ModelNode(Node):
@@ -72,9 +74,13 @@ class ModelNode(Node):
         self.out = self.create_publisher(message_type(entry.message), entry.topic, QOS_RELIABLE_LATEST)
         self.model.warm_up()  # before subscribing: the world's tick 0 waits for this node's subscription
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS_DEFAULT)
-        self.create_subscription(WorldState, "/swarm/state", self.on_state, STATE_QUEUE, sent_at=True)
         self.latest: Any = None
         self.episode = EpisodeAdmission()
+        self.perception: Perception | None = None
+        if p["input"] == "detections":
+            self.perception = subscribe_sensed(self, p, self.on_snapshot)
+        else:
+            self.create_subscription(WorldState, "/swarm/state", self.on_state, STATE_QUEUE, sent_at=True)
         self.cycle = RollingStats(300)
         self.cycles = 0
         self.create_timer(0.002, self.run_cycle)
@@ -84,6 +90,10 @@ class ModelNode(Node):
         world = self.episode.admit_state(msg, sent_ns / 1e9)
         if world is None:
             return
+        self.on_snapshot(world)
+
+    def on_snapshot(self, world: Any) -> None:
+        """An admitted state, or a sensed snapshot (``input:=detections``)."""
         self.latest = world
         self.model.observe(world)
 
@@ -101,13 +111,14 @@ class ModelNode(Node):
         values: dict[str, Any] = {
             "model": self.kind,
             "cycles": self.cycles,
-            **self.episode.counts(),
+            **(self.episode.counts() if self.perception is None else self.perception.counts()),
             "dropped.undecodable": self.undecodable(),
             **self.cycle.summary("cycle_ms"),
             **self.model.diagnostics(),
         }
-        level = WARN if self.episode.dropped or values.get("fit_failures", 0) else OK
-        stamp = tick_stamp_ns(self.latest.tick) if self.latest is not None else 0
+        dropped = self.episode.dropped if self.perception is None else self.perception.dropped
+        level = WARN if dropped or values.get("fit_failures", 0) else OK
+        stamp = self.latest.stamp_ns if self.latest is not None else 0
         self.diag_pub.publish(diagnostic_array(stamp, f"swarm_model: {self.kind}", values, level))
 
 

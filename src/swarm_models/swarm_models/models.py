@@ -122,7 +122,7 @@ class DSSSwarmModel:
         self.dss.learner.warm_up()
 
     def observe(self, world: Any) -> None:
-        self.dss.observe(world.tick, world.defender_pos, world.defender_vel)
+        self.dss.observe(world.tick, world.defender_pos, world.defender_vel, world.ids)
 
     def update(self, clock: Callable[[], float] | None) -> Any | None:
         """One learning iteration on the newest state; the new SwarmEstimate."""

@@ -10,10 +10,15 @@ px/s²; measurement noise ``sigma_px`` per axis), and per frame:
 2. associates: with identities, by id; without, by the assignment of least total Mahalanobis distance
    (:func:`scipy.optimize.linear_sum_assignment`) among the pairs inside the ``gate`` (the chi-square quantile
    of 2 degrees of freedom: a detection outside a track's gate is never its);
-3. updates the matched tracks, starts a tentative track at each unmatched detection (its velocity unknown:
-   ``initial_speed_sigma``), confirms a track after ``confirm_hits`` detections, drops a tentative one at its
-   first miss (a detection that fell outside its own track's gate must not leave a second track behind), and
+3. updates the matched tracks, starts a tentative track at each unmatched detection that is outside every
+   track's gate (its velocity unknown: ``initial_speed_sigma``; one inside a gate is a defender already tracked,
+   seen twice or left over by an ambiguous assignment in a dense swarm, and a track started there would be its
+   duplicate), confirms a track after ``confirm_hits`` detections, drops a tentative one at its first miss, and
    forgets a confirmed one not detected for ``forget_s`` seconds.
+
+A confirmed track is reported while its last detection is at most ``report_s`` old: coasting beyond that, at
+constant velocity, it drifts from a defender that turns (tens of px in a second), so it is kept only to
+re-acquire its defender.
 
 Deterministic, numpy and scipy only, vectorised over tracks.
 """
@@ -47,11 +52,12 @@ class Tracker:
     """Constant-velocity Kalman tracks with gated assignment (module docstring)."""
 
     sigma_px: float = 2.0
-    accel_sigma: float = 200.0
+    accel_sigma: float = 600.0
     initial_speed_sigma: float = 120.0
     gate: float = float(chi2.ppf(0.9999, 2))
     confirm_hits: int = 3
     forget_s: float = 1.0
+    report_s: float = 0.25
     stamp_ns_: int | None = None
     state_: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     cov_: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
@@ -68,11 +74,12 @@ class Tracker:
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
         self._predict(stamp_ns)
         if ids is None:
-            rows, cols = self._assign(positions)
+            rows, cols, gated = self._assign(positions)
         else:
             rows, cols = self._by_id(np.asarray(ids, dtype=np.int64))
+            gated = np.zeros(len(positions), dtype=bool)
         self._correct(rows, positions[cols], stamp_ns)
-        fresh = np.setdiff1d(np.arange(len(positions)), cols)
+        fresh = np.setdiff1d(np.flatnonzero(~gated), cols)
         self._start(positions[fresh], None if ids is None else np.asarray(ids, dtype=np.int64)[fresh], stamp_ns)
         missed = self.seen_ns_ != stamp_ns
         keep = ((stamp_ns - self.seen_ns_) * NS <= self.forget_s) & ~(missed & (self.hits_ < self.confirm_hits))
@@ -80,8 +87,9 @@ class Tracker:
         return self.tracks()
 
     def tracks(self) -> Tracks:
-        confirmed = self.hits_ >= self.confirm_hits
+        """The reported tracks: confirmed, and detected within ``report_s``."""
         stamp = self.stamp_ns_ or 0
+        confirmed = (self.hits_ >= self.confirm_hits) & ((stamp - self.seen_ns_) * NS <= self.report_s)
         return Tracks(
             stamp,
             self.ids_[confirmed],
@@ -113,9 +121,11 @@ class Tracker:
         """The inverse of each track's innovation covariance (n, 2, 2), from its state covariance (n, 4, 4)."""
         return np.linalg.inv(cov[:, :2, :2] + self.sigma_px**2 * np.eye(2))
 
-    def _assign(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _assign(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The assigned (track, detection) pairs, and which detections lie inside some track's gate."""
         if not len(self.state_) or not len(positions):
-            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, empty, np.zeros(len(positions), dtype=bool)
         s_inv = self._innovation_inverse(self.cov_)
         diff = positions[None, :, :] - self.state_[:, None, :2]
         d2 = np.einsum("tdi,tij,tdj->td", diff, s_inv, diff)
@@ -123,7 +133,7 @@ class Tracker:
         cost = np.where(inside, d2, self.gate * 1e3)
         rows, cols = linear_sum_assignment(cost)
         ok = inside[rows, cols]
-        return rows[ok], cols[ok]
+        return rows[ok], cols[ok], inside.any(axis=0)
 
     def _by_id(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         index = {int(i): n for n, i in enumerate(self.ids_)}

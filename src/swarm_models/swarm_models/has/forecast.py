@@ -40,6 +40,7 @@ import numpy as np
 from statsmodels.tsa.arima.model import ARIMA
 
 from swarm_models.has.ellipse import PAPER_CONFIDENCE, Ellipse, chi2_scale, fit_ellipse
+from swarm_models.sampling import GridSampler
 
 PARAMETERS = Ellipse._fields
 ORDER_O = (2, 1, 3)
@@ -202,16 +203,18 @@ class EllipseForecaster:
         self.series_ = [SeriesForecaster(t_mu=self.t_mu, t_sigma=self.t_sigma) for _ in PARAMETERS]
         self.history_ = deque(maxlen=self.history_limit)
         self.sample_ticks_ = deque(maxlen=self.history_limit)
+        self.grid_ = GridSampler(self.sample_every)
 
     @property
     def steps(self) -> int:
         return -(-self.horizon_ticks // self.sample_every)
 
     def observe(self, positions: np.ndarray, tick: int) -> Ellipse:
-        """The observed ellipse of a state; it joins the series when ``tick`` is on the sampling grid."""
+        """The observed ellipse of a state; it joins the series when it is on the sampling grid
+        (:class:`~swarm_models.sampling.GridSampler`)."""
         previous = self.history_[-1][4] if self.history_ else None
         ellipse = fit_ellipse(positions, self.c_prime_, previous)
-        if tick % self.sample_every == 0 and (not self.sample_ticks_ or tick > self.sample_ticks_[-1]):
+        if self.grid_.take(tick):
             self.history_.append(np.array(ellipse))
             self.sample_ticks_.append(tick)
         return ellipse
