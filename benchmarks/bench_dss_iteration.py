@@ -30,7 +30,7 @@ def measure(scenario, variant: str, n: int, iterations: int, threads: int, infer
         world = step(world, np.zeros(2), scenario, 10**9)
         model.observe(world.tick, world.defender_pos, world.defender_vel)
     model.iterate()
-    start_tick, pos, vel = model.states_[-1 - model.horizon]
+    start_tick, pos, vel, _ = model.states_[-1 - model.horizon]
     horizon = model.horizon
 
     def one_by_one():

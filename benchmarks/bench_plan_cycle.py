@@ -11,7 +11,13 @@ and the candidates weighed per cycle. HAS plans with the planner's default membe
 flow over ``reflex_ticks``), HAS cv with ``reflex_forecast:=constant_velocity``. The goal is one tick
 (16.7 ms), so that the attacker replans every tick.
 
+Last, sensing mode (ARCHITECTURE.md section 11): the DSS sequence search on tracks against the same search on the
+exact state, in the same loop over the same swarm (the ``field`` sensor's 2 px, p 0.95, no identities, every
+defender in range, a frame every other tick): the tracker's update per frame and the plan cycle from the exact
+state and from the sensed snapshot, median, p99 and worst.
+
     python benchmarks/bench_plan_cycle.py [--repeats 10] [--budget-ms 12] [--threads 1]
+        [--sections paper sensed]
 
 ``--threads``: numba's threads for the swarm simulations, as the planner node's ``threads`` parameter (default
 1, the node's: on the 2-core machine a second thread makes a one-world simulation slower, not faster); BLAS
@@ -22,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 
 import numba
 import numpy as np
@@ -37,12 +44,17 @@ from attacker_planner.sequence_models import ConstantVelocity, DSSSequence, HASS
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_models.has.ellipse import chi2_scale
 from swarm_models.has.forecast import EllipseForecaster
+from swarm_models.perception import Perception, perception_params
 from swarm_msgs_py.convert import WorldArrays
+from swarm_msgs_py.robot import Goal, Odom, Sighting
 from swarm_sim.reference import tick_reference
-from swarm_sim.scenario import load_scenario
+from swarm_sim.scenario import PX_S_PER_VELOCITY, load_scenario, tick_stamp_ns
+from swarm_sim.sensing import PROFILES, SensingModel
 from swarm_sim.world import reset, step
 
 DEFAULTS = defaults()
+SECTIONS = ("paper", "sensed")
+"""``--sections``: the paper's cycle with the sequence search beside it, and sensing mode's cycles."""
 REFLEX_TICKS = DEFAULTS["reflex_ticks"]
 ATTACKER = np.array([700.0, 520.0])
 VELOCITY = np.array([-1.0, 0.0])
@@ -178,6 +190,41 @@ def measure_sequence(scenario, n: int, budget_ms: float, cycles: int = 60) -> di
     return out
 
 
+def measure_sensed(scenario, n: int, budget_ms: float, frames: int = 90) -> dict[str, np.ndarray]:
+    """Per stage (tracker, plan from the state, plan from the tracks): ms of each of ``frames`` frames."""
+    world, _, _ = observed(scenario, n)
+    sensor = replace(PROFILES["field"], range_px=0.0)
+    sensing = SensingModel(sensor, np.random.default_rng(n))
+    perception = Perception(perception_params(sensor, scenario))
+    target = np.asarray(scenario.target, dtype=np.float64)
+    perception.goal_at(lambda: Goal(0, target), 0.0)
+    edge = world.defender_pos.mean(axis=0) + [np.ptp(world.defender_pos[:, 0]) / 2 + 40.0, 0.0]
+    searches = {
+        name: DSSSequence(SequencePlanner(np.random.default_rng(0), budget_s=budget_ms / 1e3))
+        for name in ("state", "tracks")
+    }
+    estimate = {"params": scenario.boids, "waypoints": scenario.waypoint_array}
+    times: dict[str, list[float]] = {"tracker": [], "state": [], "tracks": []}
+    while len(times["tracks"]) < frames:
+        world = step(world, np.zeros(2), scenario, 10**9)
+        stamp = tick_stamp_ns(world.tick)
+        perception.odometry(lambda s=stamp: Odom(s, edge, VELOCITY * PX_S_PER_VELOCITY), stamp / 1e9)
+        sensing.sense(stamp, edge, world.defender_pos)
+        for frame in sensing.arrived(stamp):
+            t0 = time.perf_counter()
+            snapshot = perception.sighting(lambda f=frame: Sighting(f.stamp_ns, f.positions, f.ids), stamp / 1e9)
+            times["tracker"].append((time.perf_counter() - t0) * 1e3)
+            exact = WorldArrays(
+                world.tick, stamp, world.defender_pos, world.defender_vel, edge, VELOCITY, target, 10.0, 6.0
+            )
+            for name, state in (("state", exact), ("tracks", snapshot)):
+                t0 = time.perf_counter()
+                searches[name].observe(state.tick, state.defender_pos, state.defender_vel, state.ids)
+                searches[name].plan(state, {**estimate, "current": world.waypoint_index}, time.perf_counter)
+                times[name].append((time.perf_counter() - t0) * 1e3)
+    return {name: np.array(values[10:]) for name, values in times.items()}  # the first fill the forecasts
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=10)
@@ -185,10 +232,19 @@ def main() -> None:
     parser.add_argument(
         "--threads", type=int, default=DEFAULTS["threads"], choices=range(1, numba.config.NUMBA_NUM_THREADS + 1)
     )
+    parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=list(SECTIONS), help="(all)")
     args = parser.parse_args()
     numba.set_num_threads(args.threads)
     threadpool_limits(limits=1)
     scenario = load_scenario("hard")
+    if "paper" in args.sections:
+        paper_and_sequence(scenario, args)
+    if "sensed" in args.sections:
+        sensed(scenario, args)
+
+
+def paper_and_sequence(scenario, args: argparse.Namespace) -> None:
+    """The paper's cycle against numpy, then the sequence search against the paper's cycle."""
     target = np.array(scenario.target)
     print(
         f"{'defenders':>9} | {'HAS ms':>7} | {'numpy HAS ms':>12} | {'ratio':>6} | {'DSS ms':>7} | "
@@ -216,6 +272,26 @@ def main() -> None:
             print(
                 f"{n:>9} | {name:>8} | {p50:>10.1f} | {p95:>7.1f} | {worst:>7.1f} | {cands:>10.0f} | "
                 f"{base:>8.1f} | {base / p50:>10.2f}x"
+            )
+
+
+def sensed(scenario, args: argparse.Namespace) -> None:
+    """The DSS sequence search on tracks against the same search on the exact state, and the tracker."""
+    print(f"sensing mode (field sensor, full view, no identities), DSS sequence search, budget {args.budget_ms:g} ms:")
+    print(f"{'defenders':>9} | {'stage':>16} | {'p50 ms':>7} | {'p99 ms':>7} | {'max ms':>7} | {'p50 / state':>11}")
+    print("-" * 72)
+    for n in (60, 120, 240):
+        stages = measure_sensed(scenario, n, args.budget_ms)
+        base = np.median(stages["state"])
+        for name, label in (
+            ("tracker", "tracker update"),
+            ("state", "plan from state"),
+            ("tracks", "plan from tracks"),
+        ):
+            ms = stages[name]
+            print(
+                f"{n:>9} | {label:>16} | {np.median(ms):>7.1f} | {np.percentile(ms, 99):>7.1f} | {ms.max():>7.1f} | "
+                f"{np.median(ms) / base:>10.2f}x"
             )
 
 

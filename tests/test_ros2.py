@@ -22,6 +22,7 @@ import yaml
 
 from swarm_msgs_py.definitions import custom_type_names, type_hash
 from swarm_msgs_py.topics import TOPICS
+from swarm_sim.scenario import load_scenario
 
 from conftest import REPO, start
 
@@ -172,15 +173,16 @@ SUBSCRIBER = textwrap.dedent(
 
 
 def test_an_rclpy_node_subscribes_to_every_topic_of_the_graph(workspace, node_env, domain_id):
-    """A simulator, both models (HAS and DSS, as two nodes) and a planner; an rclpy node subscribes to every
-    topic of ARCHITECTURE.md section 4 with our types and receives each of them. The simulator starts once
+    """A simulator (with the robot-style topics of sensing mode, ARCHITECTURE.md section 11), both models (HAS and
+    DSS, as two nodes) and a planner (also on /attacker/cmd_vel); an rclpy node subscribes to every topic of
+    ARCHITECTURE.md sections 4 and 11 with our types and receives each of them. The simulator starts once
     every other node is in the graph: an episode can end (the attacker reaches the target) before a node that
     starts late on a busy machine has seen a state."""
     common = ["-p", "observe_ticks:=120"]
     nodes = [
         start(["swarm-model", "--ros-args", "-p", "model:=has", *common], node_env),
         start(["swarm-model", "--ros-args", "-r", "__node:=dss_model", "-p", "model:=dss1", *common], node_env),
-        start(["swarm-planner", "--ros-args", "-p", "planner:=has_cem"], node_env),
+        start(["swarm-planner", "--ros-args", "-p", "planner:=has_cem", "-p", "cmd_vel:=true"], node_env),
     ]
     env = dict(workspace, ROS_DOMAIN_ID=str(domain_id))
     topics = json.dumps({t.name: t.type for t in TOPICS})
@@ -195,8 +197,9 @@ def test_an_rclpy_node_subscribes_to_every_topic_of_the_graph(workspace, node_en
         wait_for_graph(
             workspace, domain_id, ("/swarm_model", "/dss_model", "/planner", "/ros_user"), {"/swarm/state": 4}
         )
-        sim = ["swarm-sim", "--ros-args", "-p", "defenders:=12", "-p", "time_limit_s:=600.0", *common]
-        nodes.append(start(sim, node_env))
+        sim = ["swarm-sim", "--ros-args", "-p", "defenders:=12", "-p", "time_limit_s:=600.0"]
+        sim += ["-p", "sensing.profile:=perfect"]
+        nodes.append(start([*sim, *common], node_env))
         out, err = subscriber.communicate(timeout=200)
     finally:
         stop(subscriber, *nodes)
@@ -349,3 +352,34 @@ def test_ros2_launch_runs_an_episode_and_records_it(workspace, node_env, domain_
     assert reported.returncode == 0, reported.stderr
     summary = json.loads(reported.stdout)
     assert summary["outcome"] == "timeout" and summary["defenders_seen"] == 12
+
+
+def test_an_rclpy_robot_is_driven_to_the_target_by_our_model_and_planner(workspace, domain_id, tmp_path):
+    """Our DSS model and sequence search, wired to a robot by ``ros2 launch attacker_planner robot.launch.py``
+    (ARCHITECTURE.md section 11): an rclpy program (``tests/ros2_robot.py``) plays the robot under its own topic
+    names and frame, in metres, at its own 50 Hz and with its own clock (wall time), publishing noisy, lossy,
+    unordered detections and its odometry and taking velocity commands; it reaches the target. Nobody publishes
+    /swarm/state."""
+    scenario = load_scenario("medium")
+    args = ["frame_id:=map", "metres_per_px:=0.05", "sensor_sigma_px:=1.0", "goal:=/goal_pose"]
+    args += [f"target_radius_px:={scenario.target_radius}", f"capture_radius_px:={scenario.capture_radius}"]
+    args += ["detections:=/robot/tracker/detections", "odom:=/robot/odom", "cmd_vel:=/robot/cmd_vel"]
+    env = dict(workspace, ROS_DOMAIN_ID=str(domain_id))
+    with (tmp_path / "launch.log").open("w") as log:
+        launch = subprocess.Popen(
+            ["ros2", "launch", "attacker_planner", "robot.launch.py", *args], env=env, stdout=log, stderr=log
+        )
+    try:
+        wait_for_graph(workspace, domain_id, ("/swarm_model", "/planner"), {"/robot/tracker/detections": 2})
+        robot = subprocess.run(
+            [sys.executable, str(REPO / "tests" / "ros2_robot.py"), "medium", "30", "0", "120"],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=200,
+        )
+    finally:
+        stop(launch)
+    assert robot.returncode == 0, robot.stderr[-3000:] + (tmp_path / "launch.log").read_text()[-3000:]
+    result = json.loads(robot.stdout.strip().splitlines()[-1])
+    assert result["outcome"] == "reached" and result["cmd_vel"] > 100, result

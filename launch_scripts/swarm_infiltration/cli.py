@@ -2,6 +2,7 @@
 
     swarm-infiltration run [--planner PLANNER] [--scenario easy|medium|hard|FILE] [--defenders N]
                            [--seed N] [--record FILE] [--rate-hz R] [--time-limit-s T] [--respawn] [--json]
+                           [--sensing off|perfect|field] [--sensing-sigma-px PX ...] [--metres-per-px M]
     swarm-infiltration replay FILE [--rate R]
     swarm-infiltration report FILE [--json] [--png OUT]
     swarm-infiltration sweep --out DIR [--campaign FILE] [--scenarios ...] [--defenders ...] [--planners ...]
@@ -29,6 +30,7 @@ from attacker_planner.registry import DEFAULT_PLANNER, planners
 from swarm_infiltration import scenarios
 from swarm_infiltration.rl import agents as rl_agents
 from swarm_sim.scenario import ScenarioError, load_scenario
+from swarm_sim.sensing import SENSING_MODES
 
 COMMANDS = {
     "replay": ("swarm_infiltration.recording.replay", "replay_command"),
@@ -82,6 +84,60 @@ def _param_arguments(cmd: argparse.ArgumentParser, what: str = "") -> None:
         )
 
 
+def _sensing_arguments(cmd: argparse.ArgumentParser) -> None:
+    cmd.add_argument(
+        "--sensing",
+        choices=SENSING_MODES,
+        help="the model and planner take what the attacker senses (ARCHITECTURE.md 11), not /swarm/state: "
+        "a profile (off; perfect when a --sensing-* option is given)",
+    )
+    for name, (kind, text) in SENSING_OPTIONS.items():
+        cmd.add_argument(f"--sensing-{name.replace('_', '-')}", type=kind, help=f"{text} (the profile's)")
+    cmd.add_argument(
+        "--metres-per-px", type=_positive_finite, default=1.0, help="metres of the robot-style topics per px (1)"
+    )
+
+
+def _sensing_of(args: argparse.Namespace) -> tuple[str, dict[str, object]]:
+    """The sensing mode and the overrides the options give (a --sensing-* option alone means perfect)."""
+    overrides = {name: getattr(args, f"sensing_{name}") for name in SENSING_OPTIONS}
+    given = any(value is not None for value in overrides.values())
+    return args.sensing or ("perfect" if given else "off"), overrides
+
+
+def _non_negative_finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected a finite number >= 0")
+    return value
+
+
+def _probability(text: str) -> float:
+    value = _non_negative_finite(text)
+    if value > 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected a probability in [0, 1]")
+    return value
+
+
+def _on_off(text: str) -> bool:
+    if text not in ("on", "off"):
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected on or off")
+    return text == "on"
+
+
+SENSING_OPTIONS = {
+    "sigma_px": (_non_negative_finite, "position noise per axis, px"),
+    "detection_probability": (_probability, "probability that a defender in range is detected"),
+    "range_px": (_non_negative_finite, "sensing range around the attacker, px (0: unlimited)"),
+    "rate_hz": (_non_negative_finite, "sensor frames per second (0: every tick)"),
+    "latency_ms": (_non_negative_finite, "latency of a frame, ms"),
+    "identities": (_on_off, "detections keep their identities: on or off"),
+}
+
+
 def _live_arguments(cmd: argparse.ArgumentParser) -> None:
     cmd.add_argument("--live", action="store_true", help="serve a live view to Foxglove (ws://HOST:PORT)")
     cmd.add_argument("--live-host", default="127.0.0.1", help="address of the live view (127.0.0.1)")
@@ -132,6 +188,7 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="restart a model or planner that crashes (at most 5 times each; the summary counts the restarts)",
     )
+    _sensing_arguments(run)
     _param_arguments(run)
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object (no status line)")
     _live_arguments(run)
@@ -205,6 +262,13 @@ def run_command(args: argparse.Namespace) -> int:
     if problem:
         print(f"swarm-infiltration run: error: {problem}", file=sys.stderr)
         return 2
+    sensing, overrides = _sensing_of(args)
+    if sensing == "off" and args.metres_per_px != 1.0:
+        print(
+            f"swarm-infiltration run: error: --metres-per-px {args.metres_per_px:g} needs --sensing perfect or field",
+            file=sys.stderr,
+        )
+        return 2
     config = EpisodeConfig(
         scenario=args.scenario,
         defenders=args.defenders,
@@ -221,6 +285,9 @@ def run_command(args: argparse.Namespace) -> int:
         respawn=args.respawn,
         live_host=args.live_host if args.live else None,
         live_port=args.live_port,
+        sensing=sensing,
+        sensing_overrides=overrides,
+        metres_per_px=args.metres_per_px,
     )
     live_warning("swarm-infiltration run", args)
     if args.log_dir:

@@ -27,11 +27,16 @@ import numba
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from attacker_planner.approach import ApproachParams, SensedPlanner
 from attacker_planner.episode_graph import episode_settings
 from attacker_planner.planner_node import defaults as planner_defaults
 from attacker_planner.registry import planner as planner_spec
+from swarm_models.perception import Perception, perception_params
 from swarm_msgs_py.convert import WorldArrays
-from swarm_sim.scenario import TICKS_PER_SECOND, Scenario, tick_stamp_ns
+from swarm_msgs_py.robot import Goal, Odom, Sighting
+from swarm_msgs_py.settings import with_values
+from swarm_sim.scenario import PX_S_PER_VELOCITY, TICKS_PER_SECOND, Scenario, tick_stamp_ns
+from swarm_sim.sensing import SENSING_STREAM, SensingModel, SensingParams
 from swarm_sim.world import World, reset, simulate_swarm, step
 
 OFFLINE_MODEL_PARAMS = {"budget_ms": 0.0}
@@ -39,6 +44,7 @@ OFFLINE_MODEL_PARAMS = {"budget_ms": 0.0}
 then a function of the samples alone), since the loop charges every update its compute time anyway."""
 TRUTH_EVERY = 10
 """Ticks between the true defender positions kept for the model's quality (HAS samples its series as often)."""
+Sensor = tuple[SensingModel, Perception]
 
 
 def measured(seconds: float) -> float:
@@ -96,15 +102,18 @@ class OfflineEpisode:
     model_params: dict[str, Any] = field(default_factory=dict)
     clock: Callable[[], float] = time.perf_counter
     exact_members: bool = False
+    sensing: SensingParams | None = None
 
     def __post_init__(self) -> None:
         spec = planner_spec(self.planner)
-        settings = episode_settings(self.planner)
+        settings = episode_settings(self.planner, sensed=self.sensing is not None)
         self.scenario = replace(self.scenario, max_accel=settings["max_accel"])
         self.observe_ticks = settings["observe_ticks"]
         extra = {"members": ExactMembers(self)} if self.exact_members else {}
         values = {**planner_defaults(), **self.planner_params}
         self.decider = spec.build(values, self.seed, **extra)
+        if self.sensing is not None and spec.learns:
+            self.decider = SensedPlanner(self.decider, with_values(ApproachParams, values), settings["max_accel"])
         self.stale_ticks = values["stale_ticks"]  # a decision on an older model output is counted stale
         self.learns = spec.learns
         self.world_: World | None = None
@@ -134,6 +143,32 @@ class OfflineEpisode:
         with threadpool_limits(1):
             return self._play()
 
+    def _sensed(self, world: World, sensor: Sensor) -> WorldArrays | None:
+        """The newest sensed snapshot of the frames that reach the attacker at this tick, None without one."""
+        stamp = tick_stamp_ns(world.tick)
+        now = stamp / 1e9
+        sensing, perception = sensor
+        perception.odometry(lambda: Odom(stamp, world.attacker_pos, world.attacker_vel * PX_S_PER_VELOCITY), now)
+        if perception.goal is None:
+            perception.goal_at(lambda: Goal(stamp, np.asarray(self.scenario.target, dtype=np.float64)), now)
+        sensing.sense(stamp, world.attacker_pos, world.defender_pos)
+        newest = None
+        for frame in sensing.arrived(stamp):
+            snapshot = perception.sighting(lambda f=frame: Sighting(f.stamp_ns, f.positions, f.ids), now)
+            if snapshot is not None:
+                newest = snapshot
+                if self.model is not None:
+                    self.model.observe(snapshot)
+                self.decider.observe(snapshot)
+        return newest
+
+    def _sensor(self) -> Sensor | None:
+        """The sensing model and the attacker's perception of it (sensing mode), or None (exact states)."""
+        if self.sensing is None:
+            return None
+        params = perception_params(self.sensing, self.scenario)
+        return SensingModel(self.sensing, np.random.default_rng([self.seed, SENSING_STREAM])), Perception(params)
+
     def _play(self) -> dict[str, Any]:
         limit = round(self.time_limit_s * TICKS_PER_SECOND)
         world = reset(self.scenario, self.defenders, np.random.default_rng(self.seed))
@@ -146,16 +181,22 @@ class OfflineEpisode:
         model_s, planner_s, published = [], [], []
         truth: dict[int, np.ndarray] = {}
         stale = 0
+        sensor = self._sensor()
+        state: WorldArrays | None = None
+        planned: tuple[int, int] | None = None
         while world.outcome is None:
             while commands and commands[0][0] <= world.tick:
                 command = commands.popleft()[1]
             world = self.world_ = step(world, command, self.scenario, limit)
-            state = self._arrays(world)
-            if self.model is not None:
-                self.model.observe(state)
-                if world.tick % TRUTH_EVERY == 0:
-                    truth[world.tick] = world.defender_pos
-            self.decider.observe(state)
+            if self.model is not None and world.tick % TRUTH_EVERY == 0:
+                truth[world.tick] = world.defender_pos
+            if sensor is None:
+                state = self._arrays(world)
+                if self.model is not None:
+                    self.model.observe(state)
+                self.decider.observe(state)
+            else:
+                state = self._sensed(world, sensor) or state
             now = world.tick / TICKS_PER_SECOND
             model_free = max(model_free, now)
             while self.model is not None and model_free < now + 1.0 / TICKS_PER_SECOND:
@@ -171,7 +212,9 @@ class OfflineEpisode:
             while outputs and outputs[0][0] <= world.tick:
                 message = outputs.popleft()[1]
                 model = self.model_spec.read(message)
-            if world.tick >= planner_free and world.tick >= self.observe_ticks:
+            fresh = state is not None and (state.stamp_ns, state.tick) != planned
+            if fresh and world.tick >= planner_free and world.tick >= self.observe_ticks:
+                planned = (state.stamp_ns, state.tick)
                 t0 = self.clock()
                 accel = self.decider.plan(state, model, self.clock)
                 spent = self.clock() - t0

@@ -37,7 +37,7 @@ from typing import Any
 import yaml
 from tqdm import tqdm
 
-from attacker_planner.episode_graph import START_TIMEOUT_S, observe_ticks
+from attacker_planner.episode_graph import START_TIMEOUT_S, episode_settings
 from attacker_planner.registry import planner as planner_spec
 from swarm_infiltration.experiments.campaign_spec import Series
 from swarm_infiltration.recording.bag import read_recording
@@ -239,7 +239,8 @@ def episode_row(spec: EpisodeSpec, summary: dict[str, Any], metrics: dict[str, A
     model = summary.get("model") or {}
     errors = metrics.get("dss_errors", {})
     coverage = metrics.get("has_coverage", {})
-    observe_s = observe_ticks(spec.planner) / TICKS_PER_SECOND
+    sensed = summary.get("sensing", "off") != "off"
+    observe_s = episode_settings(spec.planner, sensed)["observe_ticks"] / TICKS_PER_SECOND
     curve = {name: [[t - observe_s, nse] for t, nse in errors[name]["curve"]] for name in LEARNED if name in errors}
     return {
         "key": spec.key,

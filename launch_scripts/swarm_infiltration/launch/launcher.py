@@ -32,15 +32,19 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from attacker_planner.episode_graph import START_TIMEOUT_S, node_parameters, observe_ticks
+import yaml
+
+from attacker_planner.episode_graph import START_TIMEOUT_S, episode_settings, node_parameters
 from attacker_planner.registry import DEFAULT_PLANNER
 from swarm_infiltration.launch.progress import PHASES, Progress
+from swarm_models.perception import perception_params
 from swarm_msgs_py import __version__
 from swarm_msgs_py.convert import EpisodeStatus, WorldState
 from swarm_msgs_py.diagnostics import DiagnosticArray, values_of
 from swarm_msgs_py.runtime import QOS_BEST_EFFORT_LATEST, QOS_DEFAULT, QOS_LATCHED, Context, Node, spin_once
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig
 from swarm_sim.scenario import TICKS_PER_SECOND, load_scenario
+from swarm_sim.sensing import sensor_of
 
 MODULES = {
     "simulator": "swarm_sim.simulator_node",
@@ -102,10 +106,45 @@ class EpisodeConfig:
     respawn: bool = False
     live_host: str | None = None
     live_port: int = 8765
+    sensing: str = "off"
+    sensing_overrides: dict[str, Any] = field(default_factory=dict)
+    metres_per_px: float = 1.0
+
+    def sensing_settings(self) -> tuple[str, dict[str, Any], float]:
+        """The sensing mode, its overrides and ``metres_per_px``: this config's, where ``sim_params`` items
+        (``sensing.profile:=field``, ``sensing.range_px:=600``, ``metres_per_px:=0.05``, as a sweep gives them) do not
+        set them."""
+        mode, overrides, metres = self.sensing, dict(self.sensing_overrides), self.metres_per_px
+        for item in self.sim_params:
+            name, _, text = item.partition(":=")
+            if name == "sensing.profile":
+                mode = str(yaml.safe_load(text))
+            elif name.startswith("sensing."):
+                overrides[name.removeprefix("sensing.")] = yaml.safe_load(text)
+            elif name == "metres_per_px":
+                metres = float(yaml.safe_load(text))
+        return mode, overrides, metres
+
+    def sensed_parameters(self) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
+        """Sensing mode's parameters (ARCHITECTURE.md section 11): the simulator's, and the model's and
+        planner's input parameters that match its sensor; (None, None) with sensing off. Raises ValueError
+        for a sensor that is not accepted."""
+        mode, overrides, metres = self.sensing_settings()
+        sensor = sensor_of(mode, overrides)
+        if sensor is None:
+            return None, None
+        sim = {
+            "sensing.profile": mode,
+            **{f"sensing.{name}": value for name, value in overrides.items() if value is not None},
+            "metres_per_px": metres,
+        }
+        perception = asdict(perception_params(sensor, load_scenario(self.scenario), metres))
+        return sim, {"tracked": sensor.identities, **perception}
 
     def node_commands(self, observers: int = 0) -> dict[str, list[str]]:
         """The command line of each node of this episode; ``observers``: other subscribers of /swarm/state
         (the launcher's status line) that tick 0 waits for."""
+        sensing, perception = self.sensed_parameters()
         params = node_parameters(
             self.planner,
             self.scenario,
@@ -115,6 +154,8 @@ class EpisodeConfig:
             self.time_limit_s,
             self.start_bearing_deg,
             recorders=(self.record is not None) + (self.live_host is not None) + observers,
+            sensing=sensing,
+            perception=perception,
         )
         extra = {"simulator": self.sim_params, "model": self.model_params, "planner": self.planner_params}
         nodes = {name: _args(values, extra[name]) for name, values in params.items()}
@@ -335,7 +376,7 @@ class EpisodeLauncher:
             except (KeyError, ValueError):  # absent, or not a number (a peer can publish any diagnostics)
                 return None
 
-        observe = observe_ticks(cfg.planner)
+        observe = episode_settings(cfg.planner, cfg.sensing_settings()[0] != "off")["observe_ticks"]
         return {
             "outcome": final.outcome,
             "time_to_target_s": final.elapsed_s if final.outcome == "reached" else None,
@@ -345,6 +386,7 @@ class EpisodeLauncher:
             "scenario": cfg.scenario,
             "defenders": cfg.defenders,
             "seed": cfg.seed,
+            "sensing": cfg.sensing_settings()[0],
             "decisions_per_s": number(planner, "decisions_per_s"),
             "naive_fallbacks": number(planner, "naive_fallbacks"),
             "planner_cycle_ms_p50": number(planner, "cycle_ms_p50"),
