@@ -46,7 +46,7 @@ from swarm_models.has.ellipse import chi2_scale
 from swarm_models.has.forecast import EllipseForecaster
 from swarm_models.perception import Perception, perception_params
 from swarm_msgs_py.convert import WorldArrays
-from swarm_msgs_py.robot import Goal, Odom, Sighting
+from swarm_msgs_py.robot import Goal, Odom
 from swarm_sim.reference import tick_reference
 from swarm_sim.scenario import PX_S_PER_VELOCITY, load_scenario, tick_stamp_ns
 from swarm_sim.sensing import PROFILES, SensingModel
@@ -209,10 +209,10 @@ def measure_sensed(scenario, n: int, budget_ms: float, frames: int = 90) -> dict
         world = step(world, np.zeros(2), scenario, 10**9)
         stamp = tick_stamp_ns(world.tick)
         perception.odometry(lambda s=stamp: Odom(s, edge, VELOCITY * PX_S_PER_VELOCITY), stamp / 1e9)
-        sensing.sense(stamp, edge, world.defender_pos)
+        sensing.sense(stamp, edge, world.defender_pos, world.defender_vel * PX_S_PER_VELOCITY)
         for frame in sensing.arrived(stamp):
             t0 = time.perf_counter()
-            snapshot = perception.sighting(lambda f=frame: Sighting(f.stamp_ns, f.positions, f.ids), stamp / 1e9)
+            snapshot = perception.sensed(frame, stamp / 1e9)
             times["tracker"].append((time.perf_counter() - t0) * 1e3)
             exact = WorldArrays(
                 world.tick, stamp, world.defender_pos, world.defender_vel, edge, VELOCITY, target, 10.0, 6.0

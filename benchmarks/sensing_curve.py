@@ -4,9 +4,11 @@ model update and decision charged its measured compute time) with the simulator'
 and the model and planner, over position noise sigma x sensing range, per planner and cell, on many seeds. The
 other sensor settings are the ``--profile``'s (``field``: detection probability 0.95, 30 Hz, 50 ms, no identities)
 unless given. ``--random N`` plays N random swarms (:mod:`swarm_sim.random_scenario`) instead of the cells.
+``--profile off`` plays the same episodes on the simulator's exact states (no sensing: the paper's setting), the
+reference the sigma = 0, unlimited-range, identities-on point (``--profile perfect``) must reproduce.
 
     python benchmarks/sensing_curve.py [--planners dss1_cem has_cem] [--cells medium/120 hard/240]
-        [--sigmas 0 1 2 5 10] [--ranges 0 600 400 250] [--seeds 10] [--seed 0] [--profile field|perfect]
+        [--sigmas 0 1 2 5 10] [--ranges 0 600 400 250] [--seeds 10] [--seed 0] [--profile field|perfect|off]
         [--detection-probability P] [--rate-hz R] [--latency-ms L] [--identities on|off] [--random N]
         [--time-limit-s 180] [--jobs 2] [--json FILE]
     python benchmarks/sensing_curve.py --plot FILE.json [FILE.json ...] --png OUT.png
@@ -44,7 +46,8 @@ def play(job: Job) -> dict[str, Any]:
     time limit)."""
     planner, scenario, defenders, seed, sensor, limit = job
     world = random_scenario(int(scenario.split(":")[1])) if scenario.startswith("random:") else load_scenario(scenario)
-    sensing = replace(PROFILES[sensor["profile"]], **{k: v for k, v in sensor.items() if k != "profile"})
+    settings = {k: v for k, v in sensor.items() if k != "profile"}
+    sensing = None if sensor["profile"] == "off" else replace(PROFILES[sensor["profile"]], **settings)
     row = OfflineEpisode(world, defenders, planner, seed=seed, time_limit_s=limit, sensing=sensing).run()
     return {"scenario": scenario, **sensor, **row}
 
@@ -80,12 +83,13 @@ def plot(files: list[Path], png: Path) -> None:
 
     table = [row for file in files for row in json.loads(file.read_text())["summary"]]
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
-    for (planner, rng), group in itertools.groupby(
-        sorted(table, key=lambda r: (r["planner"], r["range_px"], r["sigma_px"])),
-        lambda r: (r["planner"], r["range_px"]),
+    for (planner, profile, rng), group in itertools.groupby(
+        sorted(table, key=lambda r: (r["planner"], r["profile"], r["range_px"], r["sigma_px"])),
+        lambda r: (r["planner"], r["profile"], r["range_px"]),
     ):
         group = list(group)
-        label = f"{planner}, range {'unlimited' if rng == 0 else f'{rng:g} px'}"
+        seen = "exact states" if profile == "off" else f"{profile}, range {'unlimited' if rng == 0 else f'{rng:g} px'}"
+        label = f"{planner}, {seen}"
         sigmas = [r["sigma_px"] for r in group]
         left.plot(sigmas, [r["success"] for r in group], marker="o", label=label)
         right.plot(
@@ -108,7 +112,7 @@ def main() -> None:
     ap.add_argument("--ranges", nargs="+", type=float, default=[0.0, 600.0, 400.0, 250.0])
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--profile", choices=tuple(PROFILES), default="field")
+    ap.add_argument("--profile", choices=("off", *PROFILES), default="field")
     ap.add_argument("--detection-probability", type=float)
     ap.add_argument("--rate-hz", type=float)
     ap.add_argument("--latency-ms", type=float)
@@ -128,6 +132,10 @@ def main() -> None:
         "identities": None if args.identities is None else args.identities == "on",
     }
     fixed = {"profile": args.profile, **{k: v for k, v in fixed.items() if v is not None}}
+    if args.profile == "off":
+        if len(fixed) > 1:
+            ap.error(f"--profile off takes no sensor setting: {', '.join(sorted(set(fixed) - {'profile'}))}")
+        args.sigmas, args.ranges = [0.0], [0.0]
     cells = [(cell.split("/")[0], int(cell.split("/")[1])) for cell in args.cells]
     if args.random:
         cells = [(f"random:{k}", n) for k in range(args.random) for n in sorted({n for _, n in cells})]
@@ -141,14 +149,15 @@ def main() -> None:
     ]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(play, jobs))
-    table = summarize(rows, ("planner", "sigma_px", "range_px"))
-    heads = (("planner", "<12"), ("sigma", ">6"), ("range", ">7"), ("eps", ">5"), ("success", ">9"), ("med s", ">8"))
+    table = summarize(rows, ("planner", "profile", "sigma_px", "range_px"))
+    heads = (("planner", "<12"), ("profile", "<9"), ("sigma", ">6"), ("range", ">7"), ("eps", ">5"))
+    heads += (("success", ">9"), ("med s", ">8"))
     heads += (("capt", ">6"), ("tout", ">6"), ("plan ms", ">9"))
     print("".join(f"{name:{fmt}}" for name, fmt in heads))
     for r in table:
         med = f"{r['median_time_s']:.1f}" if r["median_time_s"] is not None else "-"
         print(
-            f"{r['planner']:<12}{r['sigma_px']:>6g}{r['range_px']:>7g}{r['episodes']:>5}{r['success']:>9.2f}"
+            f"{r['planner']:<12}{r['profile']:<9}{r['sigma_px']:>6g}{r['range_px']:>7g}{r['episodes']:>5}{r['success']:>9.2f}"
             f"{med:>8}{r['captured']:>6}{r['timeout']:>6}{r['planner_ms_p50']:>9.1f}"
         )
     if args.json:

@@ -30,7 +30,7 @@ from scipy.optimize import linear_sum_assignment
 from swarm_models.perception import MIN_SENSOR_SIGMA_PX
 from swarm_models.tracker import Tracker
 from swarm_sim.scenario import PX_S_PER_VELOCITY, TICKS_PER_SECOND, load_scenario, tick_stamp_ns
-from swarm_sim.sensing import PROFILES, SensingModel
+from swarm_sim.sensing import PROFILES, VELOCITY_NOISE_PER_PX, SensingModel
 from swarm_sim.world import reset, step
 
 
@@ -51,7 +51,8 @@ def episode(profile: str, scenario_name: str, defenders: int, seed: int, args: a
     )
     world = reset(scenario, defenders, np.random.default_rng(seed))
     model = SensingModel(sensor, np.random.default_rng([seed, 7]))
-    tracker = Tracker(sigma_px=max(sensor.sigma_px, MIN_SENSOR_SIGMA_PX))
+    sigma = max(sensor.sigma_px, MIN_SENSOR_SIGMA_PX)
+    tracker = Tracker(sigma_px=sigma, velocity_sigma=sigma * VELOCITY_NOISE_PER_PX)
     target = np.asarray(scenario.target, dtype=np.float64)
     truth: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     errors, speed_errors, false, missed, costs = [], [], [], [], []
@@ -62,10 +63,10 @@ def episode(profile: str, scenario_name: str, defenders: int, seed: int, args: a
         world = replace(world, attacker_pos=drive(world, target, args.speed, args.hold_px), attacker_vel=np.zeros(2))
         stamp = tick_stamp_ns(world.tick)
         truth[stamp] = (world.defender_pos.copy(), world.defender_vel * PX_S_PER_VELOCITY, world.attacker_pos.copy())
-        model.sense(stamp, world.attacker_pos, world.defender_pos)
+        model.sense(stamp, world.attacker_pos, world.defender_pos, truth[stamp][1])
         for frame in model.arrived(stamp):
             t0 = time.perf_counter()
-            tracks = tracker.update(frame.stamp_ns, frame.positions, frame.ids)
+            tracks = tracker.update(frame.stamp_ns, frame.positions, frame.ids, frame.velocities)
             costs.append(time.perf_counter() - t0)
             true_pos, true_vel, attacker = truth.pop(frame.stamp_ns)
             truth = {k: v for k, v in truth.items() if k > frame.stamp_ns}

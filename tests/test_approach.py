@@ -66,9 +66,23 @@ class Inner:
 
 
 def test_the_wrapped_planner_decides_from_the_models_first_output_on():
-    sensed = SensedPlanner(Inner(), ApproachParams(), 0.1)
-    w = world([1000.0, 0.0])
-    np.testing.assert_allclose(sensed.plan(w, None, None), [-0.1, 0.0])
+    sensed = SensedPlanner(Inner(), ApproachParams(observe_s=0.0), 0.1)
+    w = world([1000.0, 0.0], defenders=[[600.0, 0.0]])
+    np.testing.assert_allclose(sensed.plan(w, None, None), [0.0, 0.0])
     assert sensed.counts["approach_decisions"] == 1 and sensed.last_candidates is None
     np.testing.assert_allclose(sensed.plan(w, {"tick": 0}, None), [0.01, 0.02])
     assert sensed.counts["decisions"] == 1 and sensed.last_candidates == 7
+
+
+def test_it_holds_for_the_observation_phase_after_the_first_defender_is_tracked():
+    """The paper's l (section 4.2.2), counted from the first snapshot with a defender, not from tick 0."""
+    sensed = SensedPlanner(Inner(), ApproachParams(), 0.1)
+    assert round(sensed.params.observe_s * 60) == 1000
+    output = {"tick": 0}
+    for tick in (0, 500):  # nothing seen yet: it approaches whatever the model says
+        np.testing.assert_allclose(sensed.plan(world([1000.0, 0.0])._replace(tick=tick), output, None), [-0.1, 0.0])
+    seen = world([1000.0, 0.0], defenders=[[600.0, 0.0]])
+    for tick in (600, 1599):
+        np.testing.assert_allclose(sensed.plan(seen._replace(tick=tick), output, None), [0.0, 0.0])
+    np.testing.assert_allclose(sensed.plan(seen._replace(tick=1600), output, None), [0.01, 0.02])
+    assert sensed.counts["approach_decisions"] == 4 and sensed.counts["decisions"] == 1

@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 
 from swarm_models.perception import MIN_SENSOR_SIGMA_PX, Perception, PerceptionParams, perception_params
+from swarm_models.waypoint_inference import WaypointTracker
 from swarm_msgs_py.convert import header
 from swarm_msgs_py.robot import PoseArray, TrackedDefenders
 from swarm_sim import robot_views
-from swarm_sim.scenario import PX_S_PER_VELOCITY, TICKS_PER_SECOND, load_scenario
-from swarm_sim.sensing import PROFILES, Detections, sensor_of
+from swarm_sim.scenario import PX_S_PER_VELOCITY, TICKS_PER_SECOND, load_scenario, tick_stamp_ns
+from swarm_sim.sensing import PROFILES, Detections, SensingModel, sensor_of
 from swarm_sim.views import Pose
 from swarm_sim.world import reset, step
 
@@ -135,3 +136,34 @@ def test_the_simulators_sensor_and_its_perception():
     params = perception_params(PROFILES["perfect"], medium, METRES)
     assert params.sensor_sigma_px == MIN_SENSOR_SIGMA_PX and params.capture_radius_px == medium.capture_radius
     assert params.metres_per_px == METRES and PX_S_PER_VELOCITY == 120
+
+
+def test_the_perfect_profile_gives_the_exact_states_and_the_true_waypoints():
+    """The sigma = 0, unlimited-range, ids-on point (issue "Out of the simulator"): through the simulator's
+    sensing model, TrackedDefenders in metres with velocities, and the tracker, every snapshot is the world's
+    state to floating point, so DSS's waypoint inference (which needs 3e-5 px) finds the true waypoints."""
+    scenario = load_scenario("medium")
+    world = reset(scenario, 30, np.random.default_rng(0))
+    sensor = SensingModel(PROFILES["perfect"], np.random.default_rng(1))
+    perception = Perception(perception_params(PROFILES["perfect"], scenario, METRES))
+    inference = WaypointTracker()
+    worst = 0.0
+    for _ in range(900):
+        world = step(world, np.zeros(2), scenario, 10**9)
+        stamp = tick_stamp_ns(world.tick)
+        perception.on_odometry(robot_views.odometry(world, stamp, METRES), stamp / 1e9)
+        perception.on_goal(robot_views.goal(scenario, stamp, METRES), stamp / 1e9)
+        frame = sensor.sense(stamp, world.attacker_pos, world.defender_pos, world.defender_vel * PX_S_PER_VELOCITY)
+        snapshot = perception.on_detections(robot_views.tracked_defenders(frame, METRES), stamp / 1e9, tracked=True)
+        if snapshot is None or not len(snapshot.ids):
+            continue
+        assert snapshot.tick == world.tick
+        errors = (
+            snapshot.defender_pos - world.defender_pos[snapshot.ids],
+            snapshot.defender_vel - world.defender_vel[snapshot.ids],
+        )
+        worst = max(worst, *(float(np.abs(e).max()) for e in errors))
+        inference.observe(snapshot.tick, snapshot.defender_pos, snapshot.defender_vel, snapshot.ids)
+    assert worst < 1e-6 and perception.counts()["inputs_dropped"] == 0
+    assert inference.complete_ and inference.rejected_ == 0
+    np.testing.assert_allclose(inference.waypoints, scenario.waypoints, atol=1e-6)

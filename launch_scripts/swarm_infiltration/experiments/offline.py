@@ -33,7 +33,7 @@ from attacker_planner.planner_node import defaults as planner_defaults
 from attacker_planner.registry import planner as planner_spec
 from swarm_models.perception import Perception, perception_params
 from swarm_msgs_py.convert import WorldArrays
-from swarm_msgs_py.robot import Goal, Odom, Sighting
+from swarm_msgs_py.robot import Goal, Odom
 from swarm_msgs_py.settings import with_values
 from swarm_sim.scenario import PX_S_PER_VELOCITY, TICKS_PER_SECOND, Scenario, tick_stamp_ns
 from swarm_sim.sensing import SENSING_STREAM, SensingModel, SensingParams
@@ -151,10 +151,10 @@ class OfflineEpisode:
         perception.odometry(lambda: Odom(stamp, world.attacker_pos, world.attacker_vel * PX_S_PER_VELOCITY), now)
         if perception.goal is None:
             perception.goal_at(lambda: Goal(stamp, np.asarray(self.scenario.target, dtype=np.float64)), now)
-        sensing.sense(stamp, world.attacker_pos, world.defender_pos)
+        sensing.sense(stamp, world.attacker_pos, world.defender_pos, world.defender_vel * PX_S_PER_VELOCITY)
         newest = None
         for frame in sensing.arrived(stamp):
-            snapshot = perception.sighting(lambda f=frame: Sighting(f.stamp_ns, f.positions, f.ids), now)
+            snapshot = perception.sensed(frame, now)
             if snapshot is not None:
                 newest = snapshot
                 if self.model is not None:

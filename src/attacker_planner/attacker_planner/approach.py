@@ -3,12 +3,13 @@
 The paper's attacker holds still for l ticks while its model observes a swarm it sees whole from the first tick
 (section 4.2.2). A robot with a sensing range starts where it sees nothing (3500 px from the target, range
 400 px), so there is nothing to learn from until it comes nearer. :class:`SensedPlanner` wraps a planner on a
-model: until the model has published its first output the attacker drives towards the target at its drive speed
-while it tracks no defender (with ``standoff_px`` > 0: none within it), then brakes and holds there while the
-model learns from what it sees; a defender tracked within ``retreat_px`` sends it straight away from the nearest
-one. It so holds where it first sees the swarm: at its start with an unlimited range, as the paper's attacker
-does (section 4.2.2), at the range's edge with a limited one. From the model's first output on, the wrapped
-planner decides. Naive planners need no model and are not wrapped.
+model: until the model has published its first output, and for at least ``observe_s`` (the paper's l) after the
+first defender was tracked, the attacker drives towards the target at its drive speed while it tracks no defender
+(with ``standoff_px`` > 0: none within it), then brakes and holds there while the model learns from what it
+sees; a defender tracked within ``retreat_px`` sends it straight away from the nearest one. It so holds where it
+first sees the swarm: at its start with an unlimited range, for l, as the paper's attacker does (section 4.2.2),
+at the range's edge with a limited one. Then the wrapped planner decides. Naive planners need no model and are
+not wrapped.
 """
 
 from __future__ import annotations
@@ -18,8 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from attacker_planner.episode_graph import OBSERVE_TICKS
 from attacker_planner.registry import Planner
 from swarm_msgs_py.settings import setting
+from swarm_sim.scenario import TICKS_PER_SECOND
 
 DRIVE_SPEED = 1.0
 """The attacker's drive speed limit per half-step (ARCHITECTURE.md section 5)."""
@@ -33,6 +36,11 @@ class ApproachParams:
         0.0, "sensing: hold once a defender is tracked this near, px (0: once any defender is tracked)", low=0.0
     )
     retreat_px: float = setting(120.0, "sensing: move away from a defender tracked this near, px", low=0.0)
+    observe_s: float = setting(
+        OBSERVE_TICKS / TICKS_PER_SECOND,
+        "sensing: hold at least this long after the first defender is tracked, s (the paper's l)",
+        low=0.0,
+    )
 
 
 def _limited(vector: np.ndarray, most: float) -> np.ndarray:
@@ -81,6 +89,7 @@ class SensedPlanner:
         self.max_accel = max_accel
         self.counts = {**inner.counts, "approach_decisions": 0}
         self.last_candidates: int | None = None
+        self.first_seen_tick: int | None = None
 
     def warm_up(self) -> None:
         self.inner.warm_up()
@@ -88,8 +97,15 @@ class SensedPlanner:
     def observe(self, world: Any) -> None:
         self.inner.observe(world)
 
+    def observing(self, world: Any) -> bool:
+        """Whether ``world`` is within ``observe_s`` of the first snapshot with a defender tracked (or before it)."""
+        if self.first_seen_tick is None and len(world.defender_pos):
+            self.first_seen_tick = world.tick
+        held = round(self.params.observe_s * TICKS_PER_SECOND)
+        return self.first_seen_tick is None or world.tick - self.first_seen_tick < held
+
     def plan(self, world: Any, output: dict[str, Any] | None, clock: Any) -> np.ndarray:
-        if output is None:
+        if self.observing(world) or output is None:
             self.counts["approach_decisions"] += 1
             self.last_candidates = None
             return approach_accel(world, self.params, self.max_accel)

@@ -298,8 +298,8 @@ class DSSModel:
         if len(positions) == 0:
             return  # no swarm, nothing to learn from
         self.waypoints.observe(positions, tick)
-        if self.infer_waypoints and ids is None:  # it needs exact states (module waypoint_inference)
-            self.tracker.observe(tick, positions, velocities)
+        if self.infer_waypoints:
+            self.tracker.observe(tick, positions, velocities, ids)
         if not self.states_ or tick > self.states_[-1][0]:
             self.states_.append((tick, positions, velocities, ids))
 

@@ -12,7 +12,8 @@ game's units: pixels (metres / ``metres_per_px``) and the world's velocity unit 
 ``tick`` is that ROS time in 1/60 s (the models' time unit, so their sampling grids and horizons keep their
 meaning at any sensor rate, and every node of the graph counts the same ticks), its ``stamp_ns`` that ROS time
 itself (the planner stamps its command with it), and it carries the tracks' ``ids`` and the standard deviation
-of each position, which the planner's capture risk takes.
+of each position (not read by the planner yet: its capture risk is widened by the forecast error it measures
+against later snapshots, :class:`~attacker_planner.audit.ForecastAudit`, which holds the tracks' error too).
 
 Pure: no clock and no I/O; every call is given the arrival time it is admitted at.
 """
@@ -32,10 +33,12 @@ from swarm_msgs_py.robot import Goal, Odom, Sighting, read_detections, read_goal
 from swarm_msgs_py.settings import setting
 from swarm_sim.admission import MAX_DEFENDERS, SILENCE_S, TickStream
 from swarm_sim.scenario import PX_S_PER_VELOCITY, TICKS_PER_SECOND, Scenario
-from swarm_sim.sensing import SensingParams
+from swarm_sim.sensing import VELOCITY_NOISE_PER_PX, Detections, SensingParams
 
-MIN_SENSOR_SIGMA_PX = 1e-3
-"""The least sensor noise the tracker assumes (an exact sensor's, ``perfect``, in floating point)."""
+MIN_SENSOR_SIGMA_PX = 1e-6
+"""The least sensor noise the tracker assumes (an exact sensor's, ``perfect``, in floating point): small enough
+that its tracks are the exact states to the precision DSS's waypoint inference needs (3e-5 px,
+:mod:`swarm_models.waypoint_inference`)."""
 MAX_STAMP_JUMP_S = 10.0
 """Seconds a robot-style input may be ahead of the previous one of its stream while the stream is live."""
 
@@ -69,7 +72,8 @@ class Perception:
 
     def __init__(self, params: PerceptionParams) -> None:
         self.params = params
-        self.tracker = Tracker(sigma_px=params.sensor_sigma_px)
+        sigma = params.sensor_sigma_px
+        self.tracker = Tracker(sigma_px=sigma, velocity_sigma=sigma * VELOCITY_NOISE_PER_PX)
         jump = round(MAX_STAMP_JUMP_S * 1e9)
         self.streams = {name: TickStream(jump, SILENCE_S) for name in ("detections", "odom", "goal")}
         self.odom: Odom | None = None
@@ -126,11 +130,17 @@ class Perception:
         frame = self._admit("detections", read, now_s)
         if frame is None:
             return None
-        tracks = self.tracker.update(frame.stamp_ns, self._px(frame.positions), frame.ids)
+        velocities = None if frame.velocities is None else self._px(frame.velocities)
+        tracks = self.tracker.update(frame.stamp_ns, self._px(frame.positions), frame.ids, velocities)
         if self.odom is None or self.goal is None:
             self.waiting["no_odometry" if self.odom is None else "no_goal"] += 1
             return None
         return self.snapshot(tracks)
+
+    def sensed(self, frame: Detections, now_s: float) -> WorldArrays | None:
+        """Take a frame of the simulator's sensing model (:mod:`swarm_sim.sensing`, in the game's units: the
+        offline loop and benchmarks, with ``metres_per_px`` 1) arriving at ``now_s`` (:meth:`sighting`)."""
+        return self.sighting(lambda: Sighting(frame.stamp_ns, frame.positions, frame.ids, frame.velocities), now_s)
 
     def snapshot(self, tracks: Tracks) -> WorldArrays:
         """The world at the newest time known, the frame's or the odometry's: the tracks moved on at their

@@ -4,16 +4,18 @@ sees only what a sensor reports.
 The paper's models take every defender's exact position and velocity (section 4.1). A sensor gives unordered,
 noisy positions, misses some and sees only so far, at its own rate. The tracker keeps one constant-velocity
 Kalman filter per defender it has seen (state x, y, vx, vy; white-acceleration process noise of ``accel_sigma``
-px/s²; measurement noise ``sigma_px`` per axis), and per frame:
+px/s²; measurement noise ``sigma_px`` per axis on positions, and ``velocity_sigma`` px/s on the velocities a
+tracking sensor reports with its identities), and per frame:
 
 1. predicts every track to the frame's stamp (seconds, whatever the rate);
 2. associates: with identities, by id; without, by the assignment of least total Mahalanobis distance
    (:func:`scipy.optimize.linear_sum_assignment`) among the pairs inside the ``gate`` (the chi-square quantile
    of 2 degrees of freedom: a detection outside a track's gate is never its);
-3. updates the matched tracks, starts a tentative track at each unmatched detection that is outside every
-   track's gate (its velocity unknown: ``initial_speed_sigma``; one inside a gate is a defender already tracked,
-   seen twice or left over by an ambiguous assignment in a dense swarm, and a track started there would be its
-   duplicate), confirms a track after ``confirm_hits`` detections, drops a tentative one at its first miss, and
+3. updates the matched tracks (with the measured velocities too, where the frame has them), starts a
+   tentative track at each unmatched detection that is outside every track's gate (its velocity unknown,
+   ``initial_speed_sigma``, unless measured; one inside a gate is a defender already tracked, seen twice or
+   left over by an ambiguous assignment in a dense swarm, and a track started there would be its duplicate),
+   confirms a track after ``confirm_hits`` detections, drops a tentative one at its first miss, and
    forgets a confirmed one not detected for ``forget_s`` seconds.
 
 A confirmed track is reported while its last detection is at most ``report_s`` old: coasting beyond that, at
@@ -52,6 +54,7 @@ class Tracker:
     """Constant-velocity Kalman tracks with gated assignment (module docstring)."""
 
     sigma_px: float = 2.0
+    velocity_sigma: float = 24.0
     accel_sigma: float = 600.0
     initial_speed_sigma: float = 120.0
     gate: float = float(chi2.ppf(0.9999, 2))
@@ -66,21 +69,29 @@ class Tracker:
     seen_ns_: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     next_id_: int = 0
 
-    def update(self, stamp_ns: int, positions: np.ndarray, ids: np.ndarray | None = None) -> Tracks:
+    def update(
+        self,
+        stamp_ns: int,
+        positions: np.ndarray,
+        ids: np.ndarray | None = None,
+        velocities: np.ndarray | None = None,
+    ) -> Tracks:
         """Take one frame (``positions`` (k, 2) measured at ``stamp_ns``, with the sensor's ``ids`` where it keeps
-        identities) and return the confirmed tracks. A frame older than the last one is refused (ValueError)."""
+        identities and its ``velocities`` (k, 2) px/s where it measures them) and return the confirmed tracks. A
+        frame older than the last one is refused (ValueError)."""
         if self.stamp_ns_ is not None and stamp_ns < self.stamp_ns_:
             raise ValueError(f"stamp {stamp_ns} ns is before the last frame's {self.stamp_ns_} ns")
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+        measured = positions if velocities is None else np.column_stack([positions, np.reshape(velocities, (-1, 2))])
         self._predict(stamp_ns)
         if ids is None:
             rows, cols, gated = self._assign(positions)
         else:
             rows, cols = self._by_id(np.asarray(ids, dtype=np.int64))
             gated = np.zeros(len(positions), dtype=bool)
-        self._correct(rows, positions[cols], stamp_ns)
+        self._correct(rows, measured[cols], stamp_ns)
         fresh = np.setdiff1d(np.flatnonzero(~gated), cols)
-        self._start(positions[fresh], None if ids is None else np.asarray(ids, dtype=np.int64)[fresh], stamp_ns)
+        self._start(measured[fresh], None if ids is None else np.asarray(ids, dtype=np.int64)[fresh], stamp_ns)
         missed = self.seen_ns_ != stamp_ns
         keep = ((stamp_ns - self.seen_ns_) * NS <= self.forget_s) & ~(missed & (self.hits_ < self.confirm_hits))
         self._select(keep)
@@ -115,11 +126,15 @@ class Tracker:
             ]
         )
         self.state_ = self.state_ @ f.T
+        q[0, 0] += self.accel_sigma**2 * dt**4 / 4
+        q[1, 1] += self.accel_sigma**2 * dt**4 / 4
         self.cov_ = f @ self.cov_ @ f.T + q
 
-    def _innovation_inverse(self, cov: np.ndarray) -> np.ndarray:
-        """The inverse of each track's innovation covariance (n, 2, 2), from its state covariance (n, 4, 4)."""
-        return np.linalg.inv(cov[:, :2, :2] + self.sigma_px**2 * np.eye(2))
+    def _innovation_inverse(self, cov: np.ndarray, k: int = 2) -> np.ndarray:
+        """The inverse of each track's innovation covariance (n, k, k), from its state covariance (n, 4, 4), for a
+        measurement of the first ``k`` of (x, y, vx, vy)."""
+        noise = np.array([self.sigma_px, self.sigma_px, self.velocity_sigma, self.velocity_sigma])[:k] ** 2
+        return np.linalg.inv(cov[:, :k, :k] + np.diag(noise))
 
     def _assign(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The assigned (track, detection) pairs, and which detections lie inside some track's gate."""
@@ -144,24 +159,29 @@ class Tracker:
         return rows, cols
 
     def _correct(self, rows: np.ndarray, measured: np.ndarray, stamp_ns: int) -> None:
+        """The Kalman update of tracks ``rows`` by ``measured`` (m, k): positions (k = 2), or with velocities (4)."""
         if not len(rows):
             return
+        k = measured.shape[1]
         p = self.cov_[rows]
-        gain = p[:, :, :2] @ self._innovation_inverse(p)  # (m, 4, 2)
-        residual = measured - self.state_[rows, :2]
+        gain = p[:, :, :k] @ self._innovation_inverse(p, k)  # (m, 4, k)
+        residual = measured - self.state_[rows, :k]
         self.state_[rows] += np.einsum("mij,mj->mi", gain, residual)
-        self.cov_[rows] = p - gain @ p[:, :2, :]
+        self.cov_[rows] = p - gain @ p[:, :k, :]
         self.hits_[rows] += 1
         self.seen_ns_[rows] = stamp_ns
 
-    def _start(self, positions: np.ndarray, ids: np.ndarray | None, stamp_ns: int) -> None:
-        n = len(positions)
+    def _start(self, measured: np.ndarray, ids: np.ndarray | None, stamp_ns: int) -> None:
+        """Tentative tracks at ``measured`` (n, 2) positions, or (n, 4) positions and velocities."""
+        n = len(measured)
         if not n:
             return
-        state = np.column_stack([positions, np.zeros((n, 2))])
+        state = np.zeros((n, 4))
+        state[:, : measured.shape[1]] = measured
         cov = np.zeros((n, 4, 4))
         cov[:, 0, 0] = cov[:, 1, 1] = self.sigma_px**2
-        cov[:, 2, 2] = cov[:, 3, 3] = self.initial_speed_sigma**2
+        speed_sigma = self.velocity_sigma if measured.shape[1] == 4 else self.initial_speed_sigma
+        cov[:, 2, 2] = cov[:, 3, 3] = speed_sigma**2
         if ids is None:
             ids = np.arange(self.next_id_, self.next_id_ + n, dtype=np.int64)
             self.next_id_ += n

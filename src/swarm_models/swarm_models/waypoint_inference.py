@@ -12,7 +12,9 @@ w is their least-squares intersection. No boids parameter enters, so this does n
 estimates. On exact observations (the simulator publishes float64 states) the intersection is the true
 waypoint to about 1e-10 px. Rays that do not meet (noisy observations, or a swarm that does not steer this
 way) are rejected by their residual, and DSS then keeps to W~. The force is tiny (m_w = 0.04 px/tick), so
-this needs nearly exact observations: 3e-5 px of noise still gives the true waypoints, 2e-4 px none.
+this needs nearly exact observations: 3e-5 px of noise still gives the true waypoints, 2e-4 px none. Sensed
+states (ARCHITECTURE.md section 11) with identities are matched by id, so an exact tracking sensor (the
+``perfect`` profile) gives the same waypoints as the simulator's states; noisy ones are rejected.
 """
 
 from __future__ import annotations
@@ -56,6 +58,20 @@ def ray_intersection(origins: np.ndarray, directions: np.ndarray) -> tuple[np.nd
     return point, float(np.sqrt(np.mean(np.sum(residual**2, axis=1))))
 
 
+def _pairs(
+    prev_pos: np.ndarray, prev_ids: np.ndarray | None, pos: np.ndarray, ids: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Indices into two states of the same defenders: matched by id, or every one in order without ids; None
+    when fewer than two match."""
+    if ids is None or prev_ids is None:
+        if ids is not None or prev_ids is not None or len(pos) != len(prev_pos):
+            return None
+        index = np.arange(len(pos))
+        return index, index
+    _, before, now = np.intersect1d(prev_ids, ids, assume_unique=True, return_indices=True)
+    return (before, now) if len(now) >= 2 else None
+
+
 @dataclass
 class WaypointTracker:
     """Builds the cyclic waypoint list, and the index the swarm steers to at every tick, from consecutive
@@ -83,7 +99,7 @@ class WaypointTracker:
     index_: int = -1
     rejected_: int = 0
     restarts_: int = 0
-    previous_: tuple[int, np.ndarray] | None = None
+    previous_: tuple[int, np.ndarray, np.ndarray | None] | None = None
     unexpected_: list[np.ndarray] = field(default_factory=list)
     history_: deque = field(init=False)
 
@@ -95,15 +111,19 @@ class WaypointTracker:
         """(K, 2) the waypoints found so far, in the order the swarm visits them."""
         return np.array([s / c for s, c in zip(self.sums_, self.counts_, strict=True)]).reshape(-1, 2)
 
-    def observe(self, tick: int, positions: np.ndarray, velocities: np.ndarray) -> None:
-        """Take the state observed at ``tick``; a state that follows the previous one by exactly one tick
-        reveals the waypoint steered to in between."""
-        previous, self.previous_ = self.previous_, (tick, positions)
+    def observe(self, tick: int, positions: np.ndarray, velocities: np.ndarray, ids: np.ndarray | None = None) -> None:
+        """Take the state observed at ``tick`` (with the defenders' track ``ids`` when sensed); a state that
+        follows the previous one by exactly one tick reveals the waypoint steered to in between, from the
+        defenders in both (all of them, in the same order, without ids)."""
+        previous, self.previous_ = self.previous_, (tick, positions, ids)
         if previous is None:
             return
         found = None
-        if previous[0] == tick - 1 and len(positions) == len(previous[1]):
-            found = ray_intersection(*steering_rays(previous[1], positions, velocities, self.drive_speed))
+        pairs = _pairs(previous[1], previous[2], positions, ids) if previous[0] == tick - 1 else None
+        if pairs is not None:
+            before, now = pairs
+            rays = steering_rays(previous[1][before], positions[now], velocities[now], self.drive_speed)
+            found = ray_intersection(*rays)
             if found is None or found[1] > self.max_residual_px:
                 self.rejected_ += 1
                 found = None

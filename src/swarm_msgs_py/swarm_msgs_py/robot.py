@@ -26,11 +26,13 @@ TrackedDefenders = message_type("swarm_msgs/msg/TrackedDefenders")
 
 
 class Sighting(NamedTuple):
-    """Defenders seen at ``stamp_ns``: ``positions`` (k, 2) in metres, ``ids`` (k,) when identities are kept."""
+    """Defenders seen at ``stamp_ns``: ``positions`` (k, 2) in metres, ``ids`` (k,) when identities are kept, and
+    ``velocities`` (k, 2) in metres per second when the sensor measures them."""
 
     stamp_ns: int
     positions: np.ndarray
     ids: np.ndarray | None
+    velocities: np.ndarray | None = None
 
 
 class Odom(NamedTuple):
@@ -74,8 +76,8 @@ def read_detections(msg: Any, frame_id: str, max_poses: int) -> Sighting:
 
 
 def read_tracked(msg: Any, frame_id: str, max_poses: int) -> Sighting:
-    """The ids and positions of a TrackedDefenders (its optional velocities and variances are not needed: the
-    attacker's own tracker estimates both)."""
+    """The ids, positions and (when given) velocities of a TrackedDefenders (its optional variances are not
+    needed: the attacker's own tracker estimates them)."""
     stamp = _frame(msg.header, frame_id)
     n = len(msg.ids)
     _bounded("the tracked defenders", n, max_poses)
@@ -91,7 +93,11 @@ def read_tracked(msg: Any, frame_id: str, max_poses: int) -> Sighting:
     if len(np.unique(ids)) != n:
         raise MalformedMessageError("tracked defender ids repeat", "invalid")
     positions = np.column_stack([np.asarray(msg.x, dtype=np.float64), np.asarray(msg.y, dtype=np.float64)])
-    return Sighting(stamp, _finite("tracked defender positions", positions.reshape(-1, 2)), ids)
+    velocities = None
+    if len(msg.vx):
+        velocities = np.column_stack([np.asarray(msg.vx, dtype=np.float64), np.asarray(msg.vy, dtype=np.float64)])
+        velocities = _finite("tracked defender velocities", velocities.reshape(-1, 2))
+    return Sighting(stamp, _finite("tracked defender positions", positions.reshape(-1, 2)), ids, velocities)
 
 
 def yaw(q: Any) -> float:

@@ -31,16 +31,16 @@ def detections_cdr(frame: Detections, metres_per_px: float) -> bytes:
 
 
 def tracked_defenders(frame: Detections, metres_per_px: float) -> Any:
-    """The frame as TrackedDefenders (ids kept; velocities and variances left empty: a sensor measures
-    positions)."""
+    """The frame as TrackedDefenders (ids kept; its velocities when it has them; variances left empty)."""
     pos = frame.positions * metres_per_px
+    vel = np.zeros((0, 2)) if frame.velocities is None else frame.velocities * metres_per_px
     return TrackedDefenders(
         header=header(frame.stamp_ns),
         ids=[int(i) for i in frame.ids],
         x=pos[:, 0].tolist(),
         y=pos[:, 1].tolist(),
-        vx=[],
-        vy=[],
+        vx=vel[:, 0].tolist(),
+        vy=vel[:, 1].tolist(),
         position_variance=[],
     )
 

@@ -23,7 +23,8 @@ class SensingParams:
     """The sensor: ``sigma_px`` of Gaussian noise per axis on each position, each defender detected with
     ``detection_probability``, only within ``range_px`` of the attacker (0: unlimited), frames at ``rate_hz``
     (0: every tick) that arrive ``latency_ms`` after they were measured, ``identities`` kept or not (then the
-    detections of a frame are in random order)."""
+    detections of a frame are in random order). With identities the sensor is a tracking one: it also reports each
+    defender's velocity, with noise of :data:`VELOCITY_NOISE_PER_PX` times ``sigma_px`` per axis."""
 
     sigma_px: float = 0.0
     detection_probability: float = 1.0
@@ -46,6 +47,10 @@ class SensingParams:
                 accepted = "[0, 1]" if name == "detection_probability" else "a finite number >= 0"
                 raise ValueError(f"{name} {value!r} is out of range: expected {accepted}")
 
+
+VELOCITY_NOISE_PER_PX = 12.0
+"""px/s of velocity noise per axis per px of position noise: sigma/10 in the world's velocity unit (px per
+half-step), as in the issue's first noisy-observation experiment."""
 
 PROFILES = {
     "perfect": SensingParams(),
@@ -80,13 +85,14 @@ def sensor_of(mode: str, overrides: Mapping[str, Any]) -> SensingParams | None:
 @dataclass(frozen=True)
 class Detections:
     """One frame: the defenders seen at ``stamp_ns`` (the time of the measurement), their ``positions`` (k, 2)
-    and, with identities, their indices in the swarm ``ids`` (k,); ``arrival_ns`` is when it reaches the
-    attacker."""
+    and, with identities, their indices in the swarm ``ids`` (k,) and their ``velocities`` (k, 2) in px/s when the
+    caller gave them; ``arrival_ns`` is when it reaches the attacker."""
 
     stamp_ns: int
     arrival_ns: int
     positions: np.ndarray
     ids: np.ndarray | None
+    velocities: np.ndarray | None = None
 
 
 @dataclass
@@ -99,9 +105,11 @@ class SensingModel:
     next_frame_ns_: int | None = None
     pending_: deque[Detections] = field(default_factory=deque)
 
-    def sense(self, stamp_ns: int, attacker_pos: np.ndarray, defender_pos: np.ndarray) -> Detections | None:
+    def sense(
+        self, stamp_ns: int, attacker_pos: np.ndarray, defender_pos: np.ndarray, defender_vel: np.ndarray | None = None
+    ) -> Detections | None:
         """Measure the swarm at ``stamp_ns`` if a frame is due then (every call at rate 0); return the frame
-        (also queued for :meth:`arrived`) or None."""
+        (also queued for :meth:`arrived`) or None. ``defender_vel`` (px/s) is reported with identities."""
         p = self.params
         if p.rate_hz > 0.0:
             if self.next_frame_ns_ is not None and stamp_ns < self.next_frame_ns_:
@@ -118,11 +126,20 @@ class SensingModel:
         positions = defender_pos[ids].astype(np.float64)
         if p.sigma_px > 0.0:
             positions = positions + self.rng.normal(0.0, p.sigma_px, positions.shape)
+        velocities = None
         if not p.identities:
             order = self.rng.permutation(len(ids))
             positions = positions[order]
+        elif defender_vel is not None:
+            velocities = defender_vel[ids].astype(np.float64)
+            if p.sigma_px > 0.0:
+                velocities = velocities + self.rng.normal(0.0, p.sigma_px * VELOCITY_NOISE_PER_PX, velocities.shape)
         frame = Detections(
-            stamp_ns, stamp_ns + round(p.latency_ms * 1e6), positions, ids.astype(np.int64) if p.identities else None
+            stamp_ns,
+            stamp_ns + round(p.latency_ms * 1e6),
+            positions,
+            ids.astype(np.int64) if p.identities else None,
+            velocities,
         )
         self.pending_.append(frame)
         return frame

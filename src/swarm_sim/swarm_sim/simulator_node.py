@@ -46,6 +46,7 @@ from swarm_sim.admission import MAX_DEFENDERS
 from swarm_sim.params import PARAMETER_NAMES
 from swarm_sim.scenario import (
     PX_S2_PER_ACCEL,
+    PX_S_PER_VELOCITY,
     TICKS_PER_SECOND,
     ScenarioError,
     load_scenario,
@@ -247,7 +248,8 @@ class Simulator(Node):
     def publish_sensed(self, stamp: int) -> None:
         """The attacker's odometry at ``stamp``, then every frame that has reached it by then."""
         metres = self.p["metres_per_px"]
-        self.sensor.sense(stamp, self.world.attacker_pos, self.world.defender_pos)
+        w = self.world
+        self.sensor.sense(stamp, w.attacker_pos, w.defender_pos, w.defender_vel * PX_S_PER_VELOCITY)
         self.odom_pub.publish(robot_views.odometry(self.world, stamp, metres))
         for frame in self.sensor.arrived(stamp):
             self.detections_pub.publish_raw(robot_views.detections_cdr(frame, metres))
