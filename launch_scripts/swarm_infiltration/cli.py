@@ -105,14 +105,20 @@ def _sensing_of(args: argparse.Namespace) -> tuple[str, dict[str, object]]:
     return args.sensing or ("perfect" if given else "off"), overrides
 
 
-def _non_negative_finite(text: str) -> float:
+def _finite(text: str, positive: bool) -> float:
+    """``text`` as a finite number, > 0 (``positive``) or >= 0; ArgumentTypeError naming it otherwise."""
     try:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not (value >= 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected a finite number >= 0")
+    if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+        expected = "a positive number" if positive else "a finite number >= 0"
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected {expected}")
     return value
+
+
+def _non_negative_finite(text: str) -> float:
+    return _finite(text, positive=False)
 
 
 def _probability(text: str) -> float:
@@ -155,13 +161,7 @@ def _port(text: str) -> int:
 
 
 def _positive_finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"{text!r} is invalid: expected a positive number")
-    return value
+    return _finite(text, positive=True)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -34,12 +34,12 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-import yaml
 from tqdm import tqdm
 
 from attacker_planner.episode_graph import START_TIMEOUT_S, episode_settings
 from attacker_planner.registry import planner as planner_spec
 from swarm_infiltration.experiments.campaign_spec import Series
+from swarm_infiltration.launch.launcher import assignment
 from swarm_infiltration.recording.bag import read_recording
 from swarm_infiltration.recording.report import report
 from swarm_models.dss import VARIANTS
@@ -117,7 +117,7 @@ class EpisodeSpec:
     @property
     def params(self) -> dict[str, dict[str, Any]]:
         """The non-default parameters by node (``sim``, ``model``, ``planner``), values as YAML reads them."""
-        return {node: dict(_assigned(item) for item in items) for node, items in _given(self) if items}
+        return {node: dict(map(assignment, items)) for node, items in _given(self) if items}
 
     @property
     def series(self) -> str:
@@ -129,11 +129,6 @@ class EpisodeSpec:
     @property
     def key(self) -> str:
         return f"{Path(self.scenario).stem}/{self.defenders}/{self.series}/{self.seed}"
-
-
-def _assigned(item: str) -> tuple[str, Any]:
-    name, _, text = item.partition(":=")
-    return name, yaml.safe_load(text)
 
 
 def check_params(params: dict[str, list[str]]) -> None:

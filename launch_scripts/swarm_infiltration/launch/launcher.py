@@ -89,6 +89,12 @@ def exit_description(code: int) -> str:
     return f"exited with status {code}"
 
 
+def assignment(item: str) -> tuple[str, Any]:
+    """A node parameter given as ``NAME:=VALUE`` (ros2's form): its name and its YAML value."""
+    name, _, text = item.partition(":=")
+    return name, yaml.safe_load(text)
+
+
 @dataclass
 class EpisodeConfig:
     scenario: str = "medium"
@@ -115,14 +121,13 @@ class EpisodeConfig:
         (``sensing.profile:=field``, ``sensing.range_px:=600``, ``metres_per_px:=0.05``, as a sweep gives them) do not
         set them."""
         mode, overrides, metres = self.sensing, dict(self.sensing_overrides), self.metres_per_px
-        for item in self.sim_params:
-            name, _, text = item.partition(":=")
+        for name, value in map(assignment, self.sim_params):
             if name == "sensing.profile":
-                mode = str(yaml.safe_load(text))
+                mode = str(value)
             elif name.startswith("sensing."):
-                overrides[name.removeprefix("sensing.")] = yaml.safe_load(text)
+                overrides[name.removeprefix("sensing.")] = value
             elif name == "metres_per_px":
-                metres = float(yaml.safe_load(text))
+                metres = float(value)
         return mode, overrides, metres
 
     def sensed_parameters(self) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:

@@ -94,13 +94,15 @@ def pack_world_state(world: WorldArrays) -> Any:
     )
 
 
-def _finite(name: str, values: np.ndarray) -> np.ndarray:
+def finite(name: str, values: np.ndarray) -> np.ndarray:
+    """``values``, or MalformedMessageError (cause ``non_finite``) naming ``name`` when one is NaN or inf."""
     if not np.all(np.isfinite(values)):
         raise MalformedMessageError(f"{name} holds NaN or inf", "non_finite")
     return values
 
 
-def _at_most(name: str, length: int, limit: int) -> None:
+def at_most(name: str, length: int, limit: int) -> None:
+    """MalformedMessageError (cause ``too_large``) when ``name`` has more than ``limit`` elements."""
     if length > limit:
         raise MalformedMessageError(f"{name} has {length} elements; at most {limit} are accepted", "too_large")
 
@@ -116,7 +118,7 @@ def unpack_world_state(msg: Any, max_defenders: int | None = None) -> WorldArray
             "lengths",
         )
     if max_defenders is not None:
-        _at_most("the defender arrays", n, max_defenders)
+        at_most("the defender arrays", n, max_defenders)
     pos = np.empty((n, 2))
     vel = np.empty((n, 2))
     pos[:, 0], pos[:, 1] = msg.defender_x, msg.defender_y
@@ -133,9 +135,9 @@ def unpack_world_state(msg: Any, max_defenders: int | None = None) -> WorldArray
             msg.capture_radius,
         ]
     )
-    _finite("defender positions", pos)
-    _finite("defender velocities", vel)
-    _finite("attacker and target fields", scalars)
+    finite("defender positions", pos)
+    finite("defender velocities", vel)
+    finite("attacker and target fields", scalars)
     return WorldArrays(
         tick=int(msg.tick),
         stamp_ns=check_stamp(stamp_ns(msg.header)),
@@ -187,9 +189,9 @@ def unpack_ellipse_forecast(msg: Any, max_rows: int | None = None) -> EllipseSer
             f"forecast arrays have lengths {[len(c) for c in columns]}; expected equal", "lengths"
         )
     if max_rows is not None:
-        _at_most("the forecast", len(msg.xc), max_rows)
-    forecast = _finite("forecast", np.array(columns, dtype=np.float64).reshape(5, -1).T.copy())
-    observed = _finite(
+        at_most("the forecast", len(msg.xc), max_rows)
+    forecast = finite("forecast", np.array(columns, dtype=np.float64).reshape(5, -1).T.copy())
+    observed = finite(
         "observed ellipse",
         np.array([msg.observed_xc, msg.observed_yc, msg.observed_a, msg.observed_b, msg.observed_theta]),
     )

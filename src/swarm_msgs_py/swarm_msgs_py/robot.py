@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from swarm_msgs_py.convert import MalformedMessageError, check_stamp, stamp_ns
+from swarm_msgs_py.convert import MalformedMessageError, at_most, check_stamp, finite, stamp_ns
 from swarm_msgs_py.runtime import message_type
 
 PoseArray = message_type("geometry_msgs/msg/PoseArray")
@@ -56,23 +56,12 @@ def _frame(msg_header: Any, frame_id: str) -> int:
     return check_stamp(stamp_ns(msg_header))
 
 
-def _finite(name: str, values: np.ndarray) -> np.ndarray:
-    if not np.all(np.isfinite(values)):
-        raise MalformedMessageError(f"{name} holds NaN or inf", "non_finite")
-    return values
-
-
-def _bounded(name: str, length: int, limit: int) -> None:
-    if length > limit:
-        raise MalformedMessageError(f"{name} has {length} elements; at most {limit} are accepted", "too_large")
-
-
 def read_detections(msg: Any, frame_id: str, max_poses: int) -> Sighting:
     """The positions of a PoseArray of detections (no identities; an empty one is normal input)."""
     stamp = _frame(msg.header, frame_id)
-    _bounded("the detections", len(msg.poses), max_poses)
+    at_most("the detections", len(msg.poses), max_poses)
     positions = np.array([(p.position.x, p.position.y) for p in msg.poses], dtype=np.float64).reshape(-1, 2)
-    return Sighting(stamp, _finite("detection positions", positions), None)
+    return Sighting(stamp, finite("detection positions", positions), None)
 
 
 def read_tracked(msg: Any, frame_id: str, max_poses: int) -> Sighting:
@@ -80,7 +69,7 @@ def read_tracked(msg: Any, frame_id: str, max_poses: int) -> Sighting:
     needed: the attacker's own tracker estimates them)."""
     stamp = _frame(msg.header, frame_id)
     n = len(msg.ids)
-    _bounded("the tracked defenders", n, max_poses)
+    at_most("the tracked defenders", n, max_poses)
     lengths = (len(msg.x), len(msg.y))
     optional = (len(msg.vx), len(msg.vy), len(msg.position_variance))
     if lengths != (n, n) or any(length not in (0, n) for length in optional) or len(msg.vx) != len(msg.vy):
@@ -96,8 +85,8 @@ def read_tracked(msg: Any, frame_id: str, max_poses: int) -> Sighting:
     velocities = None
     if len(msg.vx):
         velocities = np.column_stack([np.asarray(msg.vx, dtype=np.float64), np.asarray(msg.vy, dtype=np.float64)])
-        velocities = _finite("tracked defender velocities", velocities.reshape(-1, 2))
-    return Sighting(stamp, _finite("tracked defender positions", positions.reshape(-1, 2)), ids, velocities)
+        velocities = finite("tracked defender velocities", velocities.reshape(-1, 2))
+    return Sighting(stamp, finite("tracked defender positions", positions.reshape(-1, 2)), ids, velocities)
 
 
 def yaw(q: Any) -> float:
@@ -111,7 +100,7 @@ def read_odometry(msg: Any, frame_id: str) -> Odom:
     ``child_frame_id`` is the world frame itself (or empty)."""
     stamp = _frame(msg.header, frame_id)
     p, v, q = msg.pose.pose.position, msg.twist.twist.linear, msg.pose.pose.orientation
-    values = _finite("odometry", np.array([p.x, p.y, v.x, v.y, q.x, q.y, q.z, q.w], dtype=np.float64))
+    values = finite("odometry", np.array([p.x, p.y, v.x, v.y, q.x, q.y, q.z, q.w], dtype=np.float64))
     velocity = values[2:4].copy()
     if msg.child_frame_id not in ("", frame_id):
         c, s = np.cos(yaw(q)), np.sin(yaw(q))
@@ -123,4 +112,4 @@ def read_goal(msg: Any, frame_id: str) -> Goal:
     """The target of a PoseStamped goal."""
     stamp = _frame(msg.header, frame_id)
     p = msg.pose.position
-    return Goal(stamp, _finite("goal", np.array([p.x, p.y], dtype=np.float64)))
+    return Goal(stamp, finite("goal", np.array([p.x, p.y], dtype=np.float64)))
