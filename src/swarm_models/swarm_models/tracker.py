@@ -4,8 +4,11 @@ sees only what a sensor reports.
 The paper's models take every defender's exact position and velocity (section 4.1). A sensor gives unordered,
 noisy positions, misses some and sees only so far, at its own rate. The tracker keeps one constant-velocity
 Kalman filter per defender it has seen (state x, y, vx, vy; white-acceleration process noise of ``accel_sigma``
-px/s²; measurement noise ``sigma_px`` per axis on positions, and ``velocity_sigma`` px/s on the velocities a
-tracking sensor reports with its identities), and per frame:
+px/s², plus ``position_jitter`` px/√s of independent position noise, which keeps the process noise full rank:
+with the white-acceleration model alone, rank one per axis, a near-exact measurement of position and velocity
+left 0.08 px of error, a boids tick being two half-steps and not the model's motion; measurement noise
+``sigma_px`` per axis on positions, and ``velocity_sigma`` px/s on the velocities a tracking sensor reports with
+its identities), and per frame:
 
 1. predicts every track to the frame's stamp (seconds, whatever the rate);
 2. associates: with identities, by id; without, by the assignment of least total Mahalanobis distance
@@ -56,6 +59,7 @@ class Tracker:
     sigma_px: float = 2.0
     velocity_sigma: float = 24.0
     accel_sigma: float = 600.0
+    position_jitter: float = 0.1
     initial_speed_sigma: float = 120.0
     gate: float = float(chi2.ppf(0.9999, 2))
     confirm_hits: int = 3
@@ -126,8 +130,8 @@ class Tracker:
             ]
         )
         self.state_ = self.state_ @ f.T
-        q[0, 0] += self.accel_sigma**2 * dt**4 / 4
-        q[1, 1] += self.accel_sigma**2 * dt**4 / 4
+        q[0, 0] += self.position_jitter**2 * dt
+        q[1, 1] += self.position_jitter**2 * dt
         self.cov_ = f @ self.cov_ @ f.T + q
 
     def _innovation_inverse(self, cov: np.ndarray, k: int = 2) -> np.ndarray:
