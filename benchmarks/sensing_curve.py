@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import subprocess
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -34,6 +33,7 @@ import numpy as np
 
 from attacker_planner.registry import planners
 from swarm_infiltration.experiments.offline import OfflineEpisode
+from swarm_infiltration.experiments.sweep import provenance
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario
 from swarm_sim.sensing import PROFILES
@@ -122,6 +122,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
+    commit = provenance()  # the code as it starts, whatever is committed while it runs
     if args.plot:
         plot(args.plot, args.png)
         return
@@ -161,7 +162,6 @@ def main() -> None:
             f"{med:>8}{r['captured']:>6}{r['timeout']:>6}{r['planner_ms_p50']:>9.1f}"
         )
     if args.json:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
         args.json.write_text(
             json.dumps(
                 {"commit": commit, "args": vars(args) | {"json": str(args.json)}, "summary": table, "rows": rows},

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -27,6 +26,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from swarm_infiltration.experiments.sweep import provenance
 from swarm_models.perception import MIN_SENSOR_SIGMA_PX
 from swarm_models.tracker import Tracker
 from swarm_sim.scenario import PX_S_PER_VELOCITY, TICKS_PER_SECOND, load_scenario, tick_stamp_ns
@@ -117,6 +117,7 @@ def main() -> None:
     ap.add_argument("--range-px", type=float)
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
+    commit = provenance()  # the code as it starts, whatever is committed while it runs
     rows = [
         episode(profile, args.scenario, n, seed, args)
         for profile in args.profiles
@@ -130,7 +131,6 @@ def main() -> None:
             group = [r for r in rows if r["profile"] == profile and r["defenders"] == n]
             print(f"{profile:<9}{n:>5}" + "".join(f"{np.median([r[k] for r in group]):>24.2f}" for k in keys))
     if args.json:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
         args.json.write_text(json.dumps({"commit": commit, "rows": rows}))
 
 
