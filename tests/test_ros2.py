@@ -8,9 +8,11 @@ without one every test here is skipped with that reason. The project never needs
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import textwrap
@@ -106,6 +108,18 @@ def wait_for_graph(env: dict[str, str], domain_id: int, nodes: tuple[str, ...], 
         if ready:
             return
     raise AssertionError(f"nodes {nodes} and subscriptions {subscribers} not seen in 120 s")
+
+
+def stop_launch(launch: subprocess.Popen) -> None:
+    """End a ``ros2 launch`` started in its own session and every node it started: SIGINT to the group (what
+    launch shuts down on), then SIGKILL to whatever of the group is left, so that no node outlives the test."""
+    group = os.getpgid(launch.pid)
+    os.killpg(group, signal.SIGINT)
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        launch.wait(timeout=20)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(group, signal.SIGKILL)
+    launch.wait()
 
 
 def stop(*procs: subprocess.Popen) -> None:
@@ -367,7 +381,11 @@ def test_an_rclpy_robot_is_driven_to_the_target_by_our_model_and_planner(workspa
     env = dict(workspace, ROS_DOMAIN_ID=str(domain_id))
     with (tmp_path / "launch.log").open("w") as log:
         launch = subprocess.Popen(
-            ["ros2", "launch", "attacker_planner", "robot.launch.py", *args], env=env, stdout=log, stderr=log
+            ["ros2", "launch", "attacker_planner", "robot.launch.py", *args],
+            env=env,
+            stdout=log,
+            stderr=log,
+            start_new_session=True,
         )
     try:
         wait_for_graph(workspace, domain_id, ("/swarm_model", "/planner"), {"/robot/tracker/detections": 2})
@@ -379,7 +397,7 @@ def test_an_rclpy_robot_is_driven_to_the_target_by_our_model_and_planner(workspa
             timeout=200,
         )
     finally:
-        stop(launch)
+        stop_launch(launch)
     assert robot.returncode == 0, robot.stderr[-3000:] + (tmp_path / "launch.log").read_text()[-3000:]
     result = json.loads(robot.stdout.strip().splitlines()[-1])
     assert result["outcome"] == "reached" and result["cmd_vel"] > 100, result
