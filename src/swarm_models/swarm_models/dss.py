@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from swarm_models.sampling import GridSampler
-from swarm_models.waypoint_inference import WaypointTracker
+from swarm_models.waypoint_inference import WaypointTracker, matched_defenders
 from swarm_models.waypoints import current_waypoint, simplify
 from swarm_sim.params import PARAMETER_INDEX, BoidsParams
 from swarm_sim.world import simulate_swarm
@@ -313,14 +313,11 @@ class DSSModel:
         if start is None or tick - start[0] > 2 * self.horizon or len(end_pos) == 0:
             return None
         start_tick, pos, vel, start_ids = start
-        if end_ids is not None and start_ids is not None:
-            _, a, b = np.intersect1d(start_ids, end_ids, assume_unique=True, return_indices=True)
-            if len(a) < 2:
-                return None
-            pos, vel, end_pos = pos[a], vel[a], end_pos[b]
-        elif len(pos) != len(end_pos):
+        pairs = matched_defenders(pos, start_ids, end_pos, end_ids)
+        if pairs is None:
             return None
-        return tick - start_tick, pos, vel, end_pos
+        a, b = pairs
+        return tick - start_tick, pos[a], vel[a], end_pos[b]
 
     def ready(self) -> bool:
         return self.waypoints.waypoints_ is not None and len(self.waypoints.waypoints_) >= 1

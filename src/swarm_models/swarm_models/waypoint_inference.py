@@ -58,11 +58,11 @@ def ray_intersection(origins: np.ndarray, directions: np.ndarray) -> tuple[np.nd
     return point, float(np.sqrt(np.mean(np.sum(residual**2, axis=1))))
 
 
-def _pairs(
+def matched_defenders(
     prev_pos: np.ndarray, prev_ids: np.ndarray | None, pos: np.ndarray, ids: np.ndarray | None
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Indices into two states of the same defenders: matched by id, or every one in order without ids; None
-    when fewer than two match."""
+    """Indices into two states of the same defenders: matched by id (None when fewer than two match), or every
+    one in order without ids (None when the states differ in size)."""
     if ids is None or prev_ids is None:
         if ids is not None or prev_ids is not None or len(pos) != len(prev_pos):
             return None
@@ -119,7 +119,7 @@ class WaypointTracker:
         if previous is None:
             return
         found = None
-        pairs = _pairs(previous[1], previous[2], positions, ids) if previous[0] == tick - 1 else None
+        pairs = matched_defenders(previous[1], previous[2], positions, ids) if previous[0] == tick - 1 else None
         if pairs is not None:
             before, now = pairs
             rays = steering_rays(previous[1][before], positions[now], velocities[now], self.drive_speed)
