@@ -134,6 +134,58 @@ def test_swarm_forecast_is_extended_and_re_anchored_a_chunk_at_a_time():
     assert forecast.full_simulations_ == 2  # too old: redone at once
 
 
+def test_a_new_track_count_re_anchors_the_forecast_a_chunk_at_a_time_not_at_once():
+    """Sensing mode: the tracks' count changes from frame to frame; only the near forecast (exact_count) is
+    redone at once, the long one keeps the defenders it has until a run on the new tracks is built."""
+    from attacker_planner.swarm_forecast import SwarmForecast
+
+    scenario = load_scenario("medium")
+    world = reset(scenario, 40, np.random.default_rng(1), 0.0)
+    for _ in range(200):
+        world = step(world, np.zeros(2), scenario, 10**9)
+    params, wps = scenario.boids.as_array(), scenario.waypoint_array
+    lenient = SwarmForecast(horizon=100, reanchor_ticks=60, chunk=40)
+    strict = SwarmForecast(horizon=100, reanchor_ticks=60, chunk=40, exact_count=True)
+    for forecast in (lenient, strict):
+        forecast.positions(world.tick, world.defender_pos, world.defender_vel, world.waypoint_index, wps, params)
+    fewer_pos, fewer_vel = world.defender_pos[:-3], world.defender_vel[:-3]
+    shapes = [
+        lenient.positions(world.tick + k, fewer_pos, fewer_vel, world.waypoint_index, wps, params).shape
+        for k in (1, 2, 3)
+    ]
+    assert shapes == [(100, 40, 2), (100, 40, 2), (100, 37, 2)]  # swapped in once 103 ticks are built
+    assert lenient.full_simulations_ == 1
+    assert strict.positions(world.tick + 1, fewer_pos, fewer_vel, 0, wps, params).shape == (100, 37, 2)
+    assert strict.full_simulations_ == 2
+    none = lenient.positions(world.tick + 4, fewer_pos[:0], fewer_vel[:0], 0, wps, params)
+    assert none.shape == (100, 37, 2)  # no tracks now: the last forecast holds while a new one is built
+    lenient.positions(world.tick + 30, fewer_pos[:0], fewer_vel[:0], 0, wps, params)
+    lenient.positions(world.tick + 31, fewer_pos[:0], fewer_vel[:0], 0, wps, params)
+    again = lenient.positions(world.tick + 32, fewer_pos, fewer_vel, 0, wps, params)
+    assert again.shape == (100, 37, 2) and lenient.full_simulations_ == 1  # a run of none is not swapped in
+    empty = SwarmForecast(horizon=100)
+    empty.positions(world.tick, fewer_pos[:0], fewer_vel[:0], 0, wps, params)
+    assert empty.positions(world.tick + 1, fewer_pos, fewer_vel, 0, wps, params).shape == (100, 37, 2)
+    assert empty.full_simulations_ == 2  # from a forecast of none to tracks: redone at once
+
+
+def test_forecast_parts_of_different_counts_are_joined_without_changing_a_clearance():
+    from attacker_planner.clearance import clearance, swarm_grids
+    from attacker_planner.sequence_models import joined
+
+    rng = np.random.default_rng(0)
+    first, then = rng.uniform(0, 100, (5, 4, 2)), rng.uniform(0, 100, (7, 6, 2))
+    both = joined(first, then)
+    assert both.shape == (12, 6, 2)
+    paths = rng.uniform(0, 100, (12, 9, 2))
+    got = clearance(paths, swarm_grids(both, 80.0))
+    nearest = [
+        np.linalg.norm(paths[t][:, None] - (first[t] if t < 5 else then[t - 5])[None], axis=2).min(axis=1)
+        for t in range(12)
+    ]
+    np.testing.assert_allclose(got, np.minimum(np.array(nearest), 80.0))
+
+
 def test_inside_the_predicted_swarm_the_shortest_way_out_wins():
     planner = MonteCarloPlanner(np.random.default_rng(4), horizon=200)
     start = TARGET + [300.0, 0.0]

@@ -99,6 +99,20 @@ def interaction_forecast(
     return out
 
 
+def joined(first: np.ndarray, then: np.ndarray) -> np.ndarray:
+    """The forecast ticks of ``first`` (T1, N1, 2) followed by those of ``then`` (T2, N2, 2), each of at least
+    one defender. Forecasts anchored on tracks of different frames may hold different numbers of defenders
+    (:class:`~attacker_planner.swarm_forecast.SwarmForecast`); the part with fewer is padded with copies of its
+    first defender, which changes no clearance."""
+    width = max(first.shape[1], then.shape[1])
+
+    def padded(part: np.ndarray) -> np.ndarray:
+        extra = np.repeat(part[:, :1], width - part.shape[1], axis=1)
+        return np.concatenate([part, extra], axis=1)
+
+    return np.concatenate([padded(first), padded(then)])
+
+
 def _plan(planner: SequencePlanner, world: Any, hazard, clock: Callable | None, started: float | None):
     """The planner's cycle from a world state (WorldArrays) against ``hazard``."""
     state = (world.tick, world.attacker_pos, world.attacker_vel, world.target, world.target_radius)
@@ -122,7 +136,7 @@ class DSSSequence:
 
     def __post_init__(self) -> None:
         self.forecast = SwarmForecast(self.planner.horizon, self.reanchor_ticks, chunk=self.chunk)
-        self.near = SwarmForecast(self.fresh_ticks, self.fresh_every, chunk=self.fresh_ticks // 2)
+        self.near = SwarmForecast(self.fresh_ticks, self.fresh_every, chunk=self.fresh_ticks // 2, exact_count=True)
         self.audit = ForecastAudit(defender_error)
 
     def observe(
@@ -139,7 +153,7 @@ class DSSSequence:
         defenders = self.forecast.positions(*state)
         fresh = min(self.fresh_ticks, len(defenders))
         if fresh and len(world.defender_pos):
-            defenders = np.concatenate([self.near.positions(*state)[:fresh], defenders[fresh:]])
+            defenders = joined(self.near.positions(*state)[:fresh], defenders[fresh:])
         self.audit.record(world.tick, defenders, world.ids)
 
         def resimulate(accels: np.ndarray) -> np.ndarray:

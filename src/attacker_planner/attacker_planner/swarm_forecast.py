@@ -3,7 +3,12 @@
 cycles. As time advances the simulation is extended by the ticks that passed; meanwhile a fresh one,
 anchored on a newer observed state, is built ``chunk`` ticks per cycle and replaces it once complete, so
 that no cycle pays for a whole re-simulation. Only a forecast older than ``max_age_ticks``, or of another
-swarm, is redone at once."""
+swarm, is redone at once. In sensing mode (ARCHITECTURE.md section 11) the number of tracks changes from frame
+to frame; a forecast of the defenders tracked a moment ago is still one of them, so a new count is not another
+swarm: the forecast in use is kept, and a fresh one anchored on the newest tracks is built at once, ``chunk`` ticks
+a cycle, as when it ages (a forecast of no defenders is redone at once when some are tracked). With
+``exact_count`` a new count is redone at once instead: for a short forecast whose first ticks must hold every
+defender tracked now."""
 
 from __future__ import annotations
 
@@ -49,6 +54,7 @@ class SwarmForecast:
     chunk: int = 100
     parameter_tolerance: float = 0.5
     waypoint_radius: float = 5.0
+    exact_count: bool = False
     current_: _Run | None = None
     pending_: _Run | None = None
     waypoints_: np.ndarray | None = None
@@ -68,7 +74,7 @@ class SwarmForecast:
         return (
             run is not None
             and 0 <= tick - run.start_tick <= self.max_age_ticks
-            and run.pos.shape[1] == n
+            and (run.pos.shape[1] == n or (run.pos.shape[1] > 0 and not self.exact_count))
             and self.waypoints_ is not None
             and np.array_equal(self.waypoints_, waypoints)
             and float(np.max(np.abs(run.params - params))) <= self.parameter_tolerance
@@ -83,7 +89,9 @@ class SwarmForecast:
         waypoints: np.ndarray,
         params: np.ndarray,
     ) -> np.ndarray:
-        """Predicted defender positions for ticks tick+1 .. tick+horizon, shape (horizon, N, 2)."""
+        """Predicted defender positions for ticks tick+1 .. tick+horizon, shape (horizon, M, 2): the M defenders
+        of the state the forecast in use was anchored on (M = N but for a count that changed since, module
+        docstring)."""
         params = np.asarray(params, dtype=np.float64)
         waypoints = np.asarray(waypoints, dtype=np.float64)
         n = len(defender_pos)
@@ -94,13 +102,15 @@ class SwarmForecast:
             self.pending_ = None
             self.full_simulations_ += 1
             return self.current_.window(tick, self.horizon)
-        if self.pending_ is None and tick - self.current_.start_tick >= self.reanchor_ticks:
+        recount = self.current_.pos.shape[1] != n
+        if self.pending_ is None and (recount or tick - self.current_.start_tick >= self.reanchor_ticks):
             self.pending_ = self._start(tick, defender_pos, defender_vel, current_waypoint, params)
         if self.pending_ is not None:
             needed = tick - self.pending_.start_tick + self.horizon
             self.pending_.extend(waypoints, min(self.chunk, needed - self.pending_.ticks), self.waypoint_radius)
             if self.pending_.ticks >= needed:
-                self.current_, self.pending_ = self.pending_, None
+                none_of_them = self.pending_.pos.shape[1] == 0 < n  # a run of no defenders, and some tracked now
+                self.current_, self.pending_ = (self.current_, None) if none_of_them else (self.pending_, None)
         run = self.current_
         missing = tick - run.start_tick + self.horizon - run.ticks
         if missing > 0:
