@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma
+from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma, radial_quantile
 from attacker_planner.clearance import clearance, swarm_grids
 from attacker_planner.montecarlo import MonteCarloPlanner
 from attacker_planner.plan_cost import DefenderHazard, departure, expected_captures, time_to_go
@@ -19,6 +19,8 @@ from attacker_planner.sequence_models import (
     DSSSequence,
     HASSequence,
     interaction_forecast,
+    tracks_sigma,
+    under,
 )
 from attacker_planner.swarm_forecast import SwarmForecast
 from attacker_planner.tracking import segment_ends, track_commands
@@ -152,6 +154,24 @@ def test_the_defender_error_reads_as_the_per_axis_sigma_of_a_gaussian_error():
     error = defender_error(forecast, forecast + rng.normal(0.0, 3.0, forecast.shape))
     assert error == pytest.approx(2.146 * 3.0, rel=0.03)
     assert per_axis_sigma(np.array([error]))[0] == pytest.approx(3.0, rel=0.03)
+
+
+def test_radial_quantile_is_the_distance_quantile_of_a_per_axis_sigma():
+    rng = np.random.default_rng(1)
+    distances = np.hypot(*rng.normal(0.0, 2.0, (2, 200_000)))
+    assert radial_quantile(2.0) == pytest.approx(np.quantile(distances, 0.9), rel=0.01)
+    assert per_axis_sigma(radial_quantile(2.0)) == pytest.approx(2.0)
+
+
+def test_the_tracks_own_error_is_put_under_the_measured_forecast_error():
+    """Sensing mode: a forecast's error is measured from nothing at lookahead 0, but a track is off already
+    there; the simulator's exact states add nothing."""
+    exact = WorldArrays(0, 0, np.zeros((3, 2)), np.zeros((3, 2)), np.zeros(2), np.zeros(2), np.ones(2), 10.0, 6.0)
+    assert tracks_sigma(exact) == 0.0
+    tracked = exact._replace(position_sigma=np.array([1.0, 2.0, 9.0]))
+    assert tracks_sigma(tracked) == 2.0  # the typical track's, not the one coasting unseen
+    assert tracks_sigma(exact._replace(position_sigma=np.zeros(0))) == 0.0
+    np.testing.assert_allclose(under(np.array([0.0, 4.0]), 3.0), [3.0, 5.0])
 
 
 def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better():

@@ -44,7 +44,13 @@ def per_axis_sigma(radial: np.ndarray, quantile: float = DEFENDER_QUANTILE) -> n
     """σ per axis of an isotropic 2-D Gaussian position error whose distance has the ``quantile`` ``radial``
     (:func:`defender_error`'s measure): that distance is Rayleigh, with quantile σ·sqrt(-2 ln(1 - q)),
     2.15 σ at q = 0.9. A clearance to one defender is off by about one axis of its error."""
-    return radial / math.sqrt(-2.0 * math.log1p(-quantile))
+    return radial / radial_quantile(1.0, quantile)
+
+
+def radial_quantile(sigma: float | np.ndarray, quantile: float = DEFENDER_QUANTILE) -> float | np.ndarray:
+    """The inverse of :func:`per_axis_sigma`: the ``quantile`` of the distance error of a 2-D Gaussian position
+    error of ``sigma`` per axis."""
+    return sigma * math.sqrt(-2.0 * math.log1p(-quantile))
 
 
 def ellipse_error(forecast: np.ndarray, observed: np.ndarray, quantile: float = 0.95) -> float:

@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma
+from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma, radial_quantile
 from attacker_planner.plan_cost import DefenderHazard, EllipseHazard, extrapolate
 from attacker_planner.sequence import SequencePlan, SequencePlanner
 from attacker_planner.swarm_forecast import SwarmForecast
@@ -53,6 +53,21 @@ class ConstantVelocity:
 
 BASE_SIGMA = 0.3
 """px of position error assumed even at lookahead 0 (the forecast's error is measured on top of it)."""
+
+
+def tracks_sigma(world: Any) -> float:
+    """The tracks' own position error, px per axis (sensing mode, ARCHITECTURE.md section 11): the median of
+    the snapshot's per-track standard deviations; 0 for the simulator's exact states. A forecast's error is
+    measured from lookahead 0 up (:class:`~attacker_planner.audit.ForecastAudit`, interpolated from nothing at
+    0 to its first lag), so the position error a track has already at lookahead 0 is put under it:
+    σ_t = sqrt(σ_t² + s²) (:func:`under`)."""
+    sigma = world.position_sigma
+    return 0.0 if sigma is None or len(sigma) == 0 else float(np.median(sigma))
+
+
+def under(sigma: np.ndarray, floor: float) -> np.ndarray:
+    """σ_t with the error ``floor`` (px) under it, sqrt(σ_t² + floor²)."""
+    return np.hypot(sigma, floor)
 
 
 DSS_DISCOUNT = 0.99
@@ -171,7 +186,7 @@ class DSSSequence:
 
         hazard = DefenderHazard(
             defenders,
-            BASE_SIGMA + self.audit.margin(self.planner.horizon),
+            under(BASE_SIGMA + self.audit.margin(self.planner.horizon), radial_quantile(tracks_sigma(world))),
             world.capture_radius,
             interaction=resimulate if self.interaction and len(world.defender_pos) else None,
             interaction_ticks=self.interaction_ticks,
@@ -234,6 +249,6 @@ class HASSequence:
             self.c_prime,
             world.capture_radius,
             reflex,
-            BASE_SIGMA + per_axis_sigma(self.reflex_audit.margin(self.reflex_ticks)),
+            under(BASE_SIGMA + per_axis_sigma(self.reflex_audit.margin(self.reflex_ticks)), tracks_sigma(world)),
         )
         return _plan(self.planner, world, hazard, clock, started)

@@ -12,8 +12,9 @@ game's units: pixels (metres / ``metres_per_px``) and the world's velocity unit 
 ``tick`` is that ROS time in 1/60 s (the models' time unit, so their sampling grids and horizons keep their
 meaning at any sensor rate, and every node of the graph counts the same ticks), its ``stamp_ns`` that ROS time
 itself (the planner stamps its command with it), and it carries the tracks' ``ids`` and the standard deviation
-of each position (not read by the planner yet: its capture risk is widened by the forecast error it measures
-against later snapshots, :class:`~attacker_planner.audit.ForecastAudit`, which holds the tracks' error too).
+of each position (the sequence planner puts their median under the forecast error it measures against later
+snapshots, :func:`attacker_planner.sequence_models.tracks_sigma`: that error is measured from nothing at
+lookahead 0, where a track is already off).
 
 Pure: no clock and no I/O; every call is given the arrival time it is admitted at.
 """
