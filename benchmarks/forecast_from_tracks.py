@@ -11,7 +11,7 @@ defender to the nearest forecast one), beside the same simulation from the exact
 constant-velocity extrapolation of the tracks. Medians over the forecasts and ``--seeds``.
 
     python benchmarks/forecast_from_tracks.py [--scenario medium] [--defenders 120] [--seeds 3] [--seconds 40]
-        [--sigmas 0 0.5 1 2] [--lags 10 30 60 120 240] [--json FILE]
+        [--sigmas 0 0.5 1 2] [--lags 10 30 60 120 240] [--accel-sigma A] [--json FILE]
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def forecasts(scenario_name: str, defenders: int, seed: int, sigma: float, args:
     world = reset(scenario, defenders, np.random.default_rng(seed))
     model = SensingModel(sensor, np.random.default_rng([seed, 11]))
     noise = max(sigma, MIN_SENSOR_SIGMA_PX)
-    tracker = Tracker(sigma_px=noise, velocity_sigma=noise * VELOCITY_NOISE_PER_PX)
+    tracker = Tracker(sigma_px=noise, velocity_sigma=noise * VELOCITY_NOISE_PER_PX, **args.tracker)
     longest = max(args.lags)
     ticks = round(args.seconds * TICKS_PER_SECOND)
     history: list[World] = []
@@ -96,8 +96,10 @@ def main() -> None:
     ap.add_argument("--sigmas", nargs="+", type=float, default=[0.0, 0.5, 1.0, 2.0])
     ap.add_argument("--lags", nargs="+", type=int, default=[10, 30, 60, 120, 240])
     ap.add_argument("--every", type=int, default=15, help="a forecast every this many frames")
+    ap.add_argument("--accel-sigma", type=float, help="the tracker's process noise, px/s^2 (its default)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
+    args.tracker = {} if args.accel_sigma is None else {"accel_sigma": args.accel_sigma}
     commit = provenance()  # the code as it starts, whatever is committed while it runs
     rows: list[dict[str, Any]] = [
         row
