@@ -26,10 +26,9 @@ import numpy as np
 
 from attacker_planner.audit import defender_error
 from swarm_infiltration.experiments.sweep import provenance
-from swarm_models.perception import MIN_SENSOR_SIGMA_PX
-from swarm_models.tracker import Tracker
+from swarm_models.perception import sensor_tracker
 from swarm_sim.scenario import PX_S_PER_VELOCITY, TICKS_PER_SECOND, load_scenario, tick_stamp_ns
-from swarm_sim.sensing import PROFILES, VELOCITY_NOISE_PER_PX, SensingModel
+from swarm_sim.sensing import PROFILES, SensingModel
 from swarm_sim.world import World, reset, simulate_swarm, step
 
 WARM_S = 5.0
@@ -42,8 +41,7 @@ def forecasts(scenario_name: str, defenders: int, seed: int, sigma: float, args:
     sensor = replace(PROFILES["field"], sigma_px=sigma, range_px=0.0)
     world = reset(scenario, defenders, np.random.default_rng(seed))
     model = SensingModel(sensor, np.random.default_rng([seed, 11]))
-    noise = max(sigma, MIN_SENSOR_SIGMA_PX)
-    tracker = Tracker(sigma_px=noise, velocity_sigma=noise * VELOCITY_NOISE_PER_PX, **args.tracker)
+    tracker = sensor_tracker(sigma, **args.tracker)
     longest = max(args.lags)
     ticks = round(args.seconds * TICKS_PER_SECOND)
     history: list[World] = []

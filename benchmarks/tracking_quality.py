@@ -27,10 +27,9 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from swarm_infiltration.experiments.sweep import provenance
-from swarm_models.perception import MIN_SENSOR_SIGMA_PX
-from swarm_models.tracker import Tracker
+from swarm_models.perception import sensor_tracker
 from swarm_sim.scenario import PX_S_PER_VELOCITY, TICKS_PER_SECOND, load_scenario, tick_stamp_ns
-from swarm_sim.sensing import PROFILES, VELOCITY_NOISE_PER_PX, SensingModel
+from swarm_sim.sensing import PROFILES, SensingModel
 from swarm_sim.world import reset, step
 
 
@@ -51,8 +50,7 @@ def episode(profile: str, scenario_name: str, defenders: int, seed: int, args: a
     )
     world = reset(scenario, defenders, np.random.default_rng(seed))
     model = SensingModel(sensor, np.random.default_rng([seed, 7]))
-    sigma = max(sensor.sigma_px, MIN_SENSOR_SIGMA_PX)
-    tracker = Tracker(sigma_px=sigma, velocity_sigma=sigma * VELOCITY_NOISE_PER_PX)
+    tracker = sensor_tracker(sensor.sigma_px)
     target = np.asarray(scenario.target, dtype=np.float64)
     truth: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     errors, speed_errors, false, missed, costs = [], [], [], [], []

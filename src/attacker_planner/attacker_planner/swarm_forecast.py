@@ -109,8 +109,9 @@ class SwarmForecast:
             needed = tick - self.pending_.start_tick + self.horizon
             self.pending_.extend(waypoints, min(self.chunk, needed - self.pending_.ticks), self.waypoint_radius)
             if self.pending_.ticks >= needed:
-                none_of_them = self.pending_.pos.shape[1] == 0 < n  # a run of no defenders, and some tracked now
-                self.current_, self.pending_ = (self.current_, None) if none_of_them else (self.pending_, None)
+                if self.pending_.pos.shape[1] > 0 or n == 0:  # never a run of no defenders while some are tracked
+                    self.current_ = self.pending_
+                self.pending_ = None
         run = self.current_
         missing = tick - run.start_tick + self.horizon - run.ticks
         if missing > 0:

@@ -58,6 +58,14 @@ class PerceptionParams:
     max_detections: int = setting(MAX_DEFENDERS, "sensing input: most detections a frame may hold", low=0)
 
 
+def sensor_tracker(sigma_px: float, **settings: float) -> Tracker:
+    """The tracker for a sensor of ``sigma_px`` noise per axis (at least :data:`MIN_SENSOR_SIGMA_PX`), with the
+    velocity noise of a tracking sensor of that noise (:data:`swarm_sim.sensing.VELOCITY_NOISE_PER_PX`) and the
+    tracker's other ``settings``."""
+    sigma = max(sigma_px, MIN_SENSOR_SIGMA_PX)
+    return Tracker(sigma_px=sigma, velocity_sigma=sigma * VELOCITY_NOISE_PER_PX, **settings)
+
+
 def perception_params(sensor: SensingParams, scenario: Scenario, metres_per_px: float = 1.0) -> PerceptionParams:
     """The perception that matches the simulator's ``sensor`` on ``scenario``: its noise, the scenario's radii."""
     return PerceptionParams(
@@ -73,8 +81,7 @@ class Perception:
 
     def __init__(self, params: PerceptionParams) -> None:
         self.params = params
-        sigma = params.sensor_sigma_px
-        self.tracker = Tracker(sigma_px=sigma, velocity_sigma=sigma * VELOCITY_NOISE_PER_PX)
+        self.tracker = sensor_tracker(params.sensor_sigma_px)
         jump = round(MAX_STAMP_JUMP_S * 1e9)
         self.streams = {name: TickStream(jump, SILENCE_S) for name in ("detections", "odom", "goal")}
         self.odom: Odom | None = None
