@@ -1,9 +1,12 @@
-"""Shared fixtures: a unique ROS_DOMAIN_ID per test (0-101), loopback-only discovery, condition waits."""
+"""Shared fixtures: a unique ROS_DOMAIN_ID per test (0-101), loopback-only discovery, condition waits, and a real
+ROS 2 Jazzy's environment where one is installed (``ros_env``: sourced, at ``$SWARM_ROS2_SETUP`` or
+``/opt/ros/jazzy/env.sh``, where ``.ci/run`` installs ``../shared/ros2-jazzy``; a skip that says why otherwise)."""
 
 from __future__ import annotations
 
 import itertools
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -13,6 +16,37 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+SETUP_CANDIDATES = (os.environ.get("SWARM_ROS2_SETUP"), "/opt/ros/jazzy/env.sh")
+
+
+def sourced(script: Path | str, env: dict[str, str]) -> dict[str, str]:
+    """The environment after ``source script`` in bash."""
+    proc = subprocess.run(
+        ["bash", "-c", 'source "$1" >/dev/null 2>&1 && env -0', "_", str(script)],
+        env=env,
+        capture_output=True,
+        timeout=60,
+        check=True,
+    )
+    return dict(item.split("=", 1) for item in proc.stdout.decode().split("\0") if "=" in item)
+
+
+@pytest.fixture(scope="module")
+def ros_env() -> dict[str, str]:
+    """The environment of a ROS 2 Jazzy installation, or a skip that says why there is none."""
+    if os.environ.get("ROS_DISTRO") and shutil.which("ros2"):
+        env = dict(os.environ)
+    else:
+        setup = next((c for c in SETUP_CANDIDATES if c and Path(c).is_file()), None)
+        if setup is None:
+            pytest.skip(
+                "no ROS 2: ROS_DISTRO is not set and neither $SWARM_ROS2_SETUP nor /opt/ros/jazzy/env.sh exists "
+                "(.ci/run installs ../shared/ros2-jazzy there)"
+            )
+        env = sourced(setup, dict(os.environ))
+    if env.get("ROS_DISTRO") != "jazzy":
+        pytest.skip(f"ROS 2 {env.get('ROS_DISTRO')!r} found; these checks need Jazzy (type hashes, rosbag2 0.26)")
+    return env
 
 
 def pytest_configure(config: pytest.Config) -> None:

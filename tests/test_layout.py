@@ -19,6 +19,7 @@ ROOTS = {
 }
 LAYERS = [
     *PACKAGES,
+    "swarm_infiltration.security",
     "swarm_infiltration.launch",
     "swarm_infiltration.view",
     "swarm_infiltration.recording",

@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -26,40 +25,9 @@ from swarm_msgs_py.definitions import custom_type_names, type_hash
 from swarm_msgs_py.topics import TOPICS
 from swarm_sim.scenario import load_scenario
 
-from conftest import REPO, start
+from conftest import REPO, sourced, start
 
 pytestmark = pytest.mark.slow
-SETUP_CANDIDATES = (os.environ.get("SWARM_ROS2_SETUP"), "/opt/ros/jazzy/env.sh")
-
-
-def sourced(script: Path | str, env: dict[str, str]) -> dict[str, str]:
-    """The environment after ``source script`` in bash."""
-    proc = subprocess.run(
-        ["bash", "-c", 'source "$1" >/dev/null 2>&1 && env -0', "_", str(script)],
-        env=env,
-        capture_output=True,
-        timeout=60,
-        check=True,
-    )
-    return dict(item.split("=", 1) for item in proc.stdout.decode().split("\0") if "=" in item)
-
-
-@pytest.fixture(scope="module")
-def ros_env() -> dict[str, str]:
-    """The environment of a ROS 2 Jazzy installation, or a skip that says why there is none."""
-    if os.environ.get("ROS_DISTRO") and shutil.which("ros2"):
-        env = dict(os.environ)
-    else:
-        setup = next((c for c in SETUP_CANDIDATES if c and Path(c).is_file()), None)
-        if setup is None:
-            pytest.skip(
-                "no ROS 2: ROS_DISTRO is not set and neither $SWARM_ROS2_SETUP nor /opt/ros/jazzy/env.sh exists "
-                "(.ci/run installs ../shared/ros2-jazzy there)"
-            )
-        env = sourced(setup, dict(os.environ))
-    if env.get("ROS_DISTRO") != "jazzy":
-        pytest.skip(f"ROS 2 {env.get('ROS_DISTRO')!r} found; these checks need Jazzy (type hashes, rosbag2 0.26)")
-    return env
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,8 @@
                              [--sim-param|--model-param|--planner-param NAME:=VALUE ...]
     swarm-infiltration plot DIR
     swarm-infiltration scenario (--random [--seed S] | easy|medium|hard|FILE) [--out FILE]
+    swarm-infiltration keystore create DIR [--domain-id N]
+    swarm-infiltration keystore enclave DIR NAME ... [--publish TOPIC ...] [--subscribe TOPIC ...] [--node NODE]
 
 Exit status: 0 when the command ran (whatever the episode's outcome), 2 for usage errors, 1 when a node
 failed (for ``sweep``: when an episode failed twice), 130 on SIGINT and 143 on SIGTERM after every node has
@@ -29,6 +31,7 @@ from pathlib import Path
 from attacker_planner.registry import DEFAULT_PLANNER, planners
 from swarm_infiltration import scenarios
 from swarm_infiltration.rl import agents as rl_agents
+from swarm_infiltration.security import commands as keystores
 from swarm_sim.scenario import ScenarioError, load_scenario
 from swarm_sim.sensing import SENSING_MODES
 
@@ -40,6 +43,7 @@ COMMANDS = {
     "scenario": ("swarm_infiltration.scenarios", "scenario_command"),
     "render": ("swarm_infiltration.recording.animate", "render_command"),
     "rl": ("swarm_infiltration.rl.agents", "rl_command"),
+    "keystore": ("swarm_infiltration.security.commands", "keystore_command"),
 }
 """Each command's module and function, imported only when that command runs (matplotlib, statsmodels and the
 numba kernels take seconds to load; a usage error or a report should not wait for them)."""
@@ -231,6 +235,7 @@ def parser() -> argparse.ArgumentParser:
     render.add_argument("--speed", type=_positive_finite, default=2.0, help="sim seconds per animation second (2)")
     render.add_argument("--width", type=int, choices=range(64, 4097), metavar="PX", default=640, help="width (640)")
     rl_agents.add_parser(sub, _positive)
+    keystores.add_parser(sub)
     return top
 
 

@@ -1,0 +1,86 @@
+"""``swarm-infiltration keystore``: make a keystore for a secure graph, and enclaves in it (:mod:`.keystore`).
+
+    swarm-infiltration keystore create DIR [--domain-id N]
+    swarm-infiltration keystore enclave DIR NAME [NAME ...] [--publish TOPIC ...] [--subscribe TOPIC ...]
+                                        [--node NODE]
+
+``create`` makes the CA, the signed governance of domain N (``ROS_DOMAIN_ID``, else 0, as SROS2) and one
+enclave per node of the graph with the graph's permissions (:data:`.policy.GRAPH`). ``enclave`` makes (or
+remakes) more: a graph enclave's name alone gives it the graph's permissions; any other name needs the ROS topics
+it may publish and subscribe to (the specification's wildcards allowed), and ``--node`` the node whose parameter
+services it answers. Exit status 2 with one line naming the value for what cannot be made.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+MAX_DOMAIN_ID = 232
+
+
+def _domain(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a domain id: expected an integer 0-232") from None
+    if not 0 <= value <= MAX_DOMAIN_ID:
+        raise argparse.ArgumentTypeError(f"{value} is not a domain id: expected 0-{MAX_DOMAIN_ID}")
+    return value
+
+
+def add_parser(sub) -> None:
+    parser = sub.add_parser("keystore", help="make a DDS Security keystore (SROS2 layout) and its enclaves")
+    verbs = parser.add_subparsers(dest="verb", required=True, parser_class=type(parser))
+    create = verbs.add_parser("create", help="the CA, the governance and the graph's enclaves")
+    create.add_argument("dir", type=Path)
+    create.add_argument("--domain-id", type=_domain, help="the domain it governs (ROS_DOMAIN_ID, else 0)")
+    enclave = verbs.add_parser("enclave", help="enclaves with their identities and permissions")
+    enclave.add_argument("dir", type=Path)
+    enclave.add_argument("names", nargs="+", metavar="NAME", help="a graph enclave (/planner, ...) or another name")
+    enclave.add_argument("--publish", nargs="+", default=[], metavar="TOPIC", help="ROS topics it may publish")
+    enclave.add_argument("--subscribe", nargs="+", default=[], metavar="TOPIC", help="ROS topics it may read")
+    enclave.add_argument("--node", help="the node whose parameter services it answers")
+
+
+def _grant(name: str, args: argparse.Namespace) -> Any:
+    from swarm_infiltration.security.keystore import ENCLAVE, KeystoreError
+    from swarm_infiltration.security.policy import GRAPH, Grant
+
+    if not ENCLAVE.match(name):
+        raise KeystoreError(f"enclave {name!r} is not an enclave name: expected a ROS name such as /planner")
+    if args.publish or args.subscribe or args.node:
+        return Grant(tuple(args.publish), tuple(args.subscribe), args.node)
+    if name in GRAPH:
+        return GRAPH[name]
+    raise KeystoreError(
+        f"enclave {name!r} is not one of the graph's ({', '.join(GRAPH)}): give its --publish and --subscribe topics"
+    )
+
+
+def keystore_command(args: argparse.Namespace) -> int:
+    from swarm_infiltration.security.keystore import KeystoreError, create_enclave, create_keystore
+    from swarm_infiltration.security.policy import GRAPH
+
+    try:
+        if args.verb == "create":
+            domain = args.domain_id
+            if domain is None:
+                try:
+                    domain = _domain(os.environ.get("ROS_DOMAIN_ID") or "0")
+                except argparse.ArgumentTypeError as exc:
+                    raise KeystoreError(f"ROS_DOMAIN_ID: {exc}") from None
+            create_keystore(args.dir, domain)
+            for name, grant in GRAPH.items():
+                create_enclave(args.dir, name, grant)
+            print(f"keystore {args.dir} (domain {domain}): enclaves {', '.join(GRAPH)}")
+        else:
+            for name in args.names:
+                print(create_enclave(args.dir, name, _grant(name, args)))
+    except KeystoreError as exc:
+        print(f"swarm-infiltration keystore: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
