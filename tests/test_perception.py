@@ -118,6 +118,28 @@ def test_odometry_in_another_frame_and_bad_tracked_arrays_are_dropped(world, per
     assert counts["dropped.detections.invalid"] == 1
 
 
+def test_between_frames_the_tracks_are_moved_on_to_the_newest_odometry(world, perception):
+    """The planner plans at the odometry's rate: the last frame's tracks moved on at their velocities to each
+    newer odometry (Perception.moved_on), the attacker at that odometry; nothing before a frame."""
+    assert perception.moved_on() is None
+    velocity = np.array([120.0, -60.0])  # px/s, every defender
+    for k in range(6):  # 30 Hz frames of a swarm in uniform motion: the tracks learn its velocity
+        stamp = (1000 + 33 * k) * MS
+        perception.on_odometry(robot_views.odometry(world, stamp, METRES), stamp / 1e9)
+        moved = world.defender_pos + velocity * (33 * k / 1000)
+        frame = perception.on_detections(poses(moved * METRES, stamp), stamp / 1e9)
+    later = stamp + 17 * MS
+    moved_world = replace(world, attacker_pos=world.attacker_pos + 3.0)
+    perception.on_odometry(robot_views.odometry(moved_world, later, METRES), later / 1e9)
+    snapshot = perception.moved_on()
+    assert snapshot.stamp_ns == later and snapshot.tick > frame.tick
+    np.testing.assert_allclose(snapshot.attacker_pos, world.attacker_pos + 3.0, atol=1e-9)
+    order = np.argsort(snapshot.ids)
+    expected = world.defender_pos + velocity * ((later - 1000 * MS) / 1e9)
+    assert np.abs(snapshot.defender_pos[order] - expected).max() < 0.5
+    assert len(perception.tracker.tracks().ids) == 12  # moving on changes no track
+
+
 def test_frames_wait_for_the_odometry_and_the_goal():
     p = Perception(PerceptionParams())
     assert p.on_detections(poses([[1.0, 2.0]], 10 * MS), 0.01) is None

@@ -144,7 +144,9 @@ class OfflineEpisode:
             return self._play()
 
     def _sensed(self, world: World, sensor: Sensor) -> WorldArrays | None:
-        """The newest sensed snapshot of the frames that reach the attacker at this tick, None without one."""
+        """The newest sensed snapshot of the frames that reach the attacker at this tick; without one, the last
+        frame's tracks moved on to this tick's odometry (planned from, not learned from, as the planner node
+        does); None before the first frame."""
         stamp = tick_stamp_ns(world.tick)
         now = stamp / 1e9
         sensing, perception = sensor
@@ -160,7 +162,7 @@ class OfflineEpisode:
                 if self.model is not None:
                     self.model.observe(snapshot)
                 self.decider.observe(snapshot)
-        return newest
+        return newest if newest is not None else perception.moved_on()
 
     def _sensor(self) -> Sensor | None:
         """The sensing model and the attacker's perception of it (sensing mode), or None (exact states)."""

@@ -136,7 +136,7 @@ class PlannerNode(Node):
         self.plan_published = -math.inf
         self.perception: Perception | None = None
         if self.sensed:
-            self.perception = subscribe_sensed(self, p, self.on_snapshot)
+            self.perception = subscribe_sensed(self, p, self.on_snapshot, self.on_moved)
         else:
             self.create_subscription(WorldState, "/swarm/state", self.on_state, QOS_RELIABLE_LATEST, sent_at=True)
             self.create_subscription(EpisodeStatus, "/episode/status", self.on_status, QOS_LATCHED.with_depth(16))
@@ -149,7 +149,7 @@ class PlannerNode(Node):
         self.state: Any = None
         self.model: Any = None
         self.phase = EpisodeStatus.PHASE_OBSERVING
-        self.planned_stamp = -1
+        self.planned: Any = None  # the state planned from last
         self.episode = EpisodeAdmission()
         self.counts = {"decisions": 0, "holds": 0, "status_dropped": 0}
         self.candidates = RollingStats(300)
@@ -173,6 +173,13 @@ class PlannerNode(Node):
         self.episode.sensed(world.tick, time.time())
         self.on_state_admitted(world)
 
+    def on_moved(self, world: Any) -> None:
+        """The last frame's tracks moved on to a newer odometry: planned from, not learned from, so that the
+        planner decides at the odometry's rate (the robot's control rate) whatever the sensor's (at 30 Hz,
+        replanning once a frame lost where replanning every tick on the moved tracks did not: docs/sensing.md)."""
+        if self.state is None or world.stamp_ns > self.state.stamp_ns:
+            self.state = world
+
     def on_status(self, msg: Any) -> None:
         if msg.phase not in PHASES:
             self.counts["status_dropped"] += 1
@@ -185,11 +192,12 @@ class PlannerNode(Node):
             self.model = model
 
     def decide(self) -> None:
-        """One decision from the newest state (each state is planned from at most once)."""
+        """One decision from the newest state (each state is planned from at most once: a frame's snapshot
+        after the moved-on tracks of the same odometry too)."""
         world = self.state
-        if world is None or world.stamp_ns == self.planned_stamp:
+        if world is None or world is self.planned:
             return
-        self.planned_stamp = world.stamp_ns
+        self.planned = world
         t0 = time.perf_counter()
         holding = self.learns and not self.sensed and self.phase == EpisodeStatus.PHASE_OBSERVING
         accel = np.zeros(2) if holding else self.decider.plan(world, self.model, time.perf_counter)

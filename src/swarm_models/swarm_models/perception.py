@@ -150,6 +150,14 @@ class Perception:
         offline loop and benchmarks, with ``metres_per_px`` 1) arriving at ``now_s`` (:meth:`sighting`)."""
         return self.sighting(lambda: Sighting(frame.stamp_ns, frame.positions, frame.ids, frame.velocities), now_s)
 
+    def moved_on(self) -> WorldArrays | None:
+        """The confirmed tracks of the last frame moved on to the newest odometry (:meth:`snapshot`), for
+        planning between frames at the odometry's rate; None before a frame, the odometry or the goal. Only the
+        planner takes these: the models learn from frames."""
+        if self.tracker.stamp_ns_ is None or self.odom is None or self.goal is None:
+            return None
+        return self.snapshot(self.tracker.tracks())
+
     def snapshot(self, tracks: Tracks) -> WorldArrays:
         """The world at the newest time known, the frame's or the odometry's: the tracks moved on at their
         velocity to it (a sensor's latency is made up for), the attacker's odometry moved on to it, and the goal,

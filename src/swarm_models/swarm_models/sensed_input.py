@@ -45,9 +45,16 @@ def input_parameters() -> tuple[ParameterSpec, ...]:
     )
 
 
-def subscribe_sensed(node: Node, values: dict[str, Any], on_snapshot: Callable[[Any], None]) -> Perception:
-    """Subscribe ``node`` to the robot-style topics; each admitted frame's snapshot goes to ``on_snapshot``.
-    Returns the perception (its counts go to the node's /diagnostics)."""
+def subscribe_sensed(
+    node: Node,
+    values: dict[str, Any],
+    on_snapshot: Callable[[Any], None],
+    on_moved: Callable[[Any], None] | None = None,
+) -> Perception:
+    """Subscribe ``node`` to the robot-style topics; each admitted frame's snapshot goes to ``on_snapshot``, and
+    with ``on_moved`` each admitted odometry's (the last frame's tracks moved on to it,
+    :meth:`~swarm_models.perception.Perception.moved_on`). Returns the perception (its counts go to the node's
+    /diagnostics)."""
     perception = Perception(PerceptionParams(**{name: values[name] for name in PerceptionParams.__dataclass_fields__}))
     tracked = bool(values["tracked"])
 
@@ -58,9 +65,14 @@ def subscribe_sensed(node: Node, values: dict[str, Any], on_snapshot: Callable[[
 
     topic, kind = ("/attacker/tracked_defenders", TrackedDefenders) if tracked else ("/attacker/detections", PoseArray)
     node.create_subscription(kind, topic, frame, FRAME_QUEUE, sent_at=True)
-    node.create_subscription(
-        Odometry, "/attacker/odom", lambda m, t: perception.on_odometry(m, t / 1e9), QOS_SENSOR_DATA, sent_at=True
-    )
+
+    def odometry(msg: Any, sent_ns: int) -> None:
+        perception.on_odometry(msg, sent_ns / 1e9)
+        snapshot = perception.moved_on() if on_moved is not None else None
+        if snapshot is not None:
+            on_moved(snapshot)
+
+    node.create_subscription(Odometry, "/attacker/odom", odometry, QOS_SENSOR_DATA, sent_at=True)
     node.create_subscription(
         PoseStamped, "/attacker/goal", lambda m, t: perception.on_goal(m, t / 1e9), QOS_LATCHED, sent_at=True
     )
