@@ -120,7 +120,8 @@ class OfflineEpisode:
         self.model_spec = spec.model_spec
         self.model = None
         if self.model_spec is not None:
-            self.model = self.model_spec.build({**OFFLINE_MODEL_PARAMS, **self.model_params}, self.seed)
+            truth = {"scenario": self.scenario} if self.model_spec.truth else {}
+            self.model = self.model_spec.build({**OFFLINE_MODEL_PARAMS, **self.model_params}, self.seed, **truth)
 
     def _arrays(self, world: World) -> WorldArrays:
         sc = self.scenario

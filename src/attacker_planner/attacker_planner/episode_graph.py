@@ -71,5 +71,7 @@ def node_parameters(
     nodes = {"simulator": sim}
     if spec.learns:
         nodes["model"] = {"model": spec.model, "seed": seed, **inputs}
+        if spec.model_spec.truth:  # the oracle: the truth comes from the episode's scenario
+            nodes["model"]["scenario"] = scenario
     nodes["planner"] = {"planner": planner, "seed": seed, **inputs}
     return nodes

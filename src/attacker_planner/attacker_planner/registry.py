@@ -109,6 +109,16 @@ for _name, _factory, _model, _label, _colour in (
             compared_with=_SEQUENCE_BASELINES,
         )
     )
+register(
+    PlannerSpec(
+        "oracle",
+        _P + "SequenceDSS",
+        _P + "SequenceParams",
+        "oracle",
+        "oracle: sequence search on the true swarm (measurement only)",
+        "black",
+    )
+)
 
 
 def planners() -> dict[str, PlannerSpec]:

@@ -47,7 +47,9 @@ class ModelSpec:
     """A registered model: ``factory(params, seed) -> SwarmModel`` and ``parameters`` (a dataclass of
     :mod:`swarm_msgs_py.settings`), as entry-point strings; its output's ``topic`` and ROS ``message`` type,
     and ``reader(message) -> dict`` (raises MalformedMessageError), which gives at least the output's
-    ``tick``; ``learned``: the boids parameters it learns (for the learning-curve figure)."""
+    ``tick``; ``learned``: the boids parameters it learns (for the learning-curve figure); ``truth``: it is
+    given the episode's scenario (``scenario=`` a :class:`~swarm_sim.scenario.Scenario` to the factory; the
+    model node loads it from its ``scenario`` parameter): a model that knows the truth, for measurement only."""
 
     name: str
     factory: str
@@ -57,12 +59,14 @@ class ModelSpec:
     reader: str
     label: str
     learned: tuple[str, ...] = ()
+    truth: bool = False
 
-    def build(self, values: dict[str, Any], seed: int = 0) -> SwarmModel:
-        """The model, with ``values`` (name -> value) over its parameters' defaults."""
+    def build(self, values: dict[str, Any], seed: int = 0, **extra: Any) -> SwarmModel:
+        """The model, with ``values`` (name -> value) over its parameters' defaults (and ``extra`` to its
+        factory: the ``scenario`` of a model given the truth)."""
         from swarm_msgs_py.settings import with_values
 
-        return resolve(self.factory)(with_values(self.params_class, values), seed)
+        return resolve(self.factory)(with_values(self.params_class, values), seed, **extra)
 
     @property
     def params_class(self) -> type:
@@ -129,6 +133,17 @@ register(
         *_ESTIMATE,
         "DSS-3",
         ("separation_radius", "alignment_radius", "cohesion_radius"),
+    )
+)
+
+register(
+    ModelSpec(
+        "oracle",
+        "swarm_models.oracle:OracleModel",
+        "swarm_models.oracle:OracleParams",
+        *_ESTIMATE,
+        "oracle (true swarm)",
+        truth=True,
     )
 )
 
