@@ -119,8 +119,9 @@ def test_coverage_on_medium_with_100_defenders():
 
 def test_has_stays_current_under_a_slow_fit(monkeypatch):
     """Every fit is made to take 0.3 s (of an injected clock) against a 0.1 s budget: each update still ends
-    within one fit past its budget, forecasts the newest sample, and a late update jumps to the newest sample
-    instead of replaying the ones it missed."""
+    within one fit past its budget, forecasts the newest sample (the fit having spent the budget, by holding the
+    series' last forecasts), and a late update jumps to the newest sample instead of replaying the ones it
+    missed."""
     now = [0.0]
     original = SeriesForecaster._fit
 
@@ -143,7 +144,41 @@ def test_has_stays_current_under_a_slow_fit(monkeypatch):
                 assert model.forecast_tick_ == model.sample_ticks_[-1]
                 assert np.all(np.isfinite(model.predict(60)))
     assert len(spans) > 20 and max(spans) <= 0.1 + 0.3 + 1e-9
-    assert model.samples_skipped_ > 0 and model.deferred_ > 0 and not any(s.unfitted() for s in model.series_)
+    assert model.samples_skipped_ > 0 and model.held_ > 0 and not any(s.unfitted() for s in model.series_)
+
+
+def test_an_update_out_of_time_holds_the_stalest_forecasts_last(monkeypatch):
+    """Every series forecast is made to take 30 ms (of an injected clock) against a 100 ms budget, so an update
+    cannot forecast all five: it forecasts while the budget affords one more and holds the others (their last
+    forecast moved on to the new sample); each update ends within the budget, and the oldest forecasts go first,
+    so no series falls more than a few samples behind."""
+    now = [0.0]
+    original = SeriesForecaster._forecast
+
+    def slow_forecast(self, *args):
+        now[0] += 0.03
+        return original(self, *args)
+
+    monkeypatch.setattr(SeriesForecaster, "_forecast", slow_forecast)
+    scenario = load_scenario("medium")
+    world = reset(scenario, 60, np.random.default_rng(0), 0.0)
+    model = EllipseForecaster(budget_s=0.1)
+    spans = []
+    for _ in range(1200):
+        world = step(world, np.zeros(2), scenario, 10**9)
+        model.observe(world.defender_pos, world.tick)
+        if world.tick % 10 == 0:
+            start = now[0]
+            if model.update(lambda: now[0]):
+                spans.append(now[0] - start)
+                assert np.all(np.isfinite(model.predict(60)))
+    assert len(spans) > 50 and max(spans) <= 0.1 + 1e-9 and model.held_ > 0
+    behind = [len(model.history_) - series.forecast_samples_ for series in model.series_]
+    assert max(behind) <= 3, behind
+    series = model.series_[0]
+    last, samples = series.last_forecast_, series.forecast_samples_
+    history = np.arange(samples + 1, dtype=np.float64)  # one sample more than it forecast from
+    np.testing.assert_array_equal(series.held(history, len(last)), np.concatenate([last[1:], last[-1:]]))
 
 
 @pytest.mark.slow

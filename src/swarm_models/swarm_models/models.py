@@ -91,6 +91,7 @@ class HASModel:
             "fit_cutoffs": has.cutoffs_,
             "samples_skipped": has.samples_skipped_,
             "refits_skipped": has.refits_skipped_,
+            "forecasts_held": has.held_,
         }
 
     def quality(self, scenario: Scenario, published: list[Any], states: dict[int, np.ndarray]) -> dict[str, Any]:

@@ -22,9 +22,13 @@ constant velocity, and until its other order is fitted the switch rule keeps l1 
 so after ten updates, long before the observation phase ends, no update waits for a cold fit. An update
 with a cold fit makes no warm refit. With a clock and a budget (``update(clock)``, ``budget_s``), every fit
 stops at the update's deadline (the optimizer's callback ends it after its current iteration, and the
-parameters reached so far are used), a warm refit starts only while half the budget is left, and an update
-that finds several new samples jumps to the newest: the missed samples are filtered into the current models
-(``extend``), not refitted one by one. Without a clock every sample is one update, in order, and forecasts
+parameters reached so far are used), a warm refit starts only while half the budget is left, the series just
+refitted (another every update) is forecast while any budget is left and each other series only while the
+budget affords one more forecast (the slowest of the last :data:`FORECAST_COSTS`; most of an update's time goes
+to forecasts, docs/status.md), the oldest forecasts first; a series not forecast holds its last forecast moved
+on to the new sample. An update that finds several new samples jumps to the newest: the missed samples are
+filtered into the current models (``extend``), not refitted one by one. Without a clock every sample is one
+update, in order, and forecasts
 are a function of the sample series alone (replays and offline evaluation).
 """
 
@@ -45,6 +49,8 @@ from swarm_models.sampling import GridSampler
 PARAMETERS = Ellipse._fields
 ORDER_O = (2, 1, 3)
 ORDER_O_PRIME = (2, 0, 3)
+FORECAST_COSTS = 20
+"""How many recent series forecasts' times an update reads its next forecast's cost from (their maximum)."""
 
 
 def _quiet(fn, *args, **kwargs):
@@ -78,9 +84,11 @@ class SeriesForecaster:
     switches_: int = 0
     failures_: int = 0
     last_forecast_: np.ndarray | None = None
+    forecast_samples_: int = 0
     deadline_: Callable[[], bool] | None = None
     cutoffs_: int = 0
     deferred_: int = 0
+    held_: int = 0
 
     def _stop_at_deadline(self, _params: np.ndarray) -> None:
         """Optimizer callback: end the fit after this iteration once the update's deadline has passed."""
@@ -162,7 +170,19 @@ class SeriesForecaster:
         if chosen is None:
             chosen = self._fallback(history, steps)
         self.last_forecast_ = chosen
+        self.forecast_samples_ = len(history)
         return chosen
+
+    def held(self, history: np.ndarray, steps: int) -> np.ndarray:
+        """The last forecast moved on to the newest sample, without statsmodels (an update that is out of time
+        holds it): its rows from the new sample on, the last row repeated to ``steps``; constant velocity when
+        there is none or it is all behind."""
+        self.held_ += 1
+        shift = len(history) - self.forecast_samples_
+        if self.last_forecast_ is None or shift >= len(self.last_forecast_):
+            return self._fallback(history, steps)
+        rest = self.last_forecast_[shift:steps]
+        return np.concatenate([rest, np.repeat(rest[-1:], steps - len(rest))])
 
     def _fallback(self, history: np.ndarray, steps: int) -> np.ndarray:
         """Constant velocity from the last two samples (or constant, with one)."""
@@ -197,6 +217,7 @@ class EllipseForecaster:
     updates_: int = 0
     samples_skipped_: int = 0
     refits_skipped_: int = 0
+    forecast_costs_: deque = field(default_factory=lambda: deque(maxlen=FORECAST_COSTS))
 
     def __post_init__(self) -> None:
         self.c_prime_ = chi2_scale(self.confidence)
@@ -264,18 +285,36 @@ class EllipseForecaster:
         if cold is not None:
             k, order = cold
             self.series_[k].refit(history[:, k], window[:, k], order)
-        rows = []
-        for k, series in enumerate(self.series_):
-            if cold is None and k == refit and series.results_:
-                if elapsed is None or elapsed() < self.budget_s / 2:
-                    series.refit(history[:, k], window[:, k])
-                else:
-                    self.refits_skipped_ += 1
-            rows.append(series.forecast(history[:, k], window[:, k], self.steps))
+        if cold is None and self.series_[refit].results_:
+            if elapsed is None or elapsed() < self.budget_s / 2:
+                self.series_[refit].refit(history[:, refit], window[:, refit])
+            else:
+                self.refits_skipped_ += 1
+        rows: list[np.ndarray | None] = [None] * len(self.series_)
+        for rank, k in enumerate(self._forecast_order(refit)):
+            series = self.series_[k]
+            if elapsed is not None:
+                slowest = max(self.forecast_costs_, default=0.0)
+                if elapsed() >= self.budget_s or (rank and elapsed() + slowest > self.budget_s):
+                    rows[k] = series.held(history[:, k], self.steps)
+                    continue
+                started = elapsed()
+            rows[k] = series.forecast(history[:, k], window[:, k], self.steps)
+            if elapsed is not None:
+                self.forecast_costs_.append(elapsed() - started)
         forecast = np.column_stack(rows)
         forecast[:, 2:4] = np.clip(forecast[:, 2:4], 0.5, None)  # semi-axes stay positive
         self.forecast_ = forecast
         self.updates_ += 1
+
+    def _forecast_order(self, refit: int) -> list[int]:
+        """The series in the order they are forecast: the one just refitted, then the others oldest forecast
+        first, so that an update out of time holds the freshest ones and none is held twice in a row while
+        another is forecast twice."""
+        others = sorted(
+            (k for k in range(len(self.series_)) if k != refit), key=lambda k: self.series_[k].forecast_samples_
+        )
+        return [refit, *others]
 
     def predict(self, ticks: int | None = None) -> np.ndarray:
         """Per-tick ellipses for ticks 1..``ticks`` after the last sample, shape (ticks, 5): the forecast
@@ -300,6 +339,11 @@ class EllipseForecaster:
     def cutoffs_(self) -> int:
         """Fits ended at an update's deadline."""
         return sum(s.cutoffs_ for s in self.series_)
+
+    @property
+    def held_(self) -> int:
+        """Series forecasts an update held (moved on, not recomputed) because its budget was spent."""
+        return sum(s.held_ for s in self.series_)
 
     @property
     def deferred_(self) -> int:
