@@ -117,32 +117,46 @@ def test_coverage_on_medium_with_100_defenders():
     assert all(failures == 0 for _, _, failures in runs)
 
 
-def test_has_stays_current_under_a_slow_fit(monkeypatch):
-    """Every fit is made to take 0.3 s (of an injected clock) against a 0.1 s budget: each update still ends
-    within one fit past its budget, forecasts the newest sample (the fit having spent the budget, by holding the
-    series' last forecasts), and a late update jumps to the newest sample instead of replaying the ones it
-    missed."""
+def slowed_clock(monkeypatch, method: str, seconds: float) -> list[float]:
+    """An injected clock (``now[0]``, seconds) that every call of ``SeriesForecaster.<method>`` advances by
+    ``seconds``."""
     now = [0.0]
-    original = SeriesForecaster._fit
+    original = getattr(SeriesForecaster, method)
 
-    def slow_fit(self, *args):
-        now[0] += 0.3
+    def slowed(self, *args):
+        now[0] += seconds
         return original(self, *args)
 
-    monkeypatch.setattr(SeriesForecaster, "_fit", slow_fit)
+    monkeypatch.setattr(SeriesForecaster, method, slowed)
+    return now
+
+
+def budgeted_updates(now: list[float], ticks: int, every: int = 0) -> tuple[EllipseForecaster, list[float]]:
+    """HAS with a 0.1 s budget on the clock ``now`` over ``ticks`` of medium with 60 defenders, updated at every
+    sample (but every ``every``-th, which waits for the next update); each update forecasts the newest sample.
+    The model and the updates' spans on the clock."""
     scenario = load_scenario("medium")
     world = reset(scenario, 60, np.random.default_rng(0), 0.0)
     model = EllipseForecaster(budget_s=0.1)
     spans = []
-    for _ in range(900):
+    for _ in range(ticks):
         world = step(world, np.zeros(2), scenario, 10**9)
         model.observe(world.defender_pos, world.tick)
-        if world.tick % 10 == 0 and world.tick % 50 != 0:  # every fifth sample waits for the next update
+        if world.tick % 10 == 0 and not (every and world.tick % (10 * every) == 0):
             start = now[0]
             if model.update(lambda: now[0]):
                 spans.append(now[0] - start)
                 assert model.forecast_tick_ == model.sample_ticks_[-1]
                 assert np.all(np.isfinite(model.predict(60)))
+    return model, spans
+
+
+def test_has_stays_current_under_a_slow_fit(monkeypatch):
+    """Every fit is made to take 0.3 s (of an injected clock) against a 0.1 s budget: each update still ends
+    within one fit past its budget, forecasts the newest sample (the fit having spent the budget, by holding the
+    series' last forecasts), and a late update jumps to the newest sample instead of replaying the ones it
+    missed."""
+    model, spans = budgeted_updates(slowed_clock(monkeypatch, "_fit", 0.3), 900, every=5)
     assert len(spans) > 20 and max(spans) <= 0.1 + 0.3 + 1e-9
     assert model.samples_skipped_ > 0 and model.held_ > 0 and not any(s.unfitted() for s in model.series_)
 
@@ -152,26 +166,7 @@ def test_an_update_out_of_time_holds_the_stalest_forecasts_last(monkeypatch):
     cannot forecast all five: it forecasts while the budget affords one more and holds the others (their last
     forecast moved on to the new sample); each update ends within the budget, and the oldest forecasts go first,
     so no series falls more than a few samples behind."""
-    now = [0.0]
-    original = SeriesForecaster._forecast
-
-    def slow_forecast(self, *args):
-        now[0] += 0.03
-        return original(self, *args)
-
-    monkeypatch.setattr(SeriesForecaster, "_forecast", slow_forecast)
-    scenario = load_scenario("medium")
-    world = reset(scenario, 60, np.random.default_rng(0), 0.0)
-    model = EllipseForecaster(budget_s=0.1)
-    spans = []
-    for _ in range(1200):
-        world = step(world, np.zeros(2), scenario, 10**9)
-        model.observe(world.defender_pos, world.tick)
-        if world.tick % 10 == 0:
-            start = now[0]
-            if model.update(lambda: now[0]):
-                spans.append(now[0] - start)
-                assert np.all(np.isfinite(model.predict(60)))
+    model, spans = budgeted_updates(slowed_clock(monkeypatch, "_forecast", 0.03), 1200)
     assert len(spans) > 50 and max(spans) <= 0.1 + 1e-9 and model.held_ > 0
     behind = [len(model.history_) - series.forecast_samples_ for series in model.series_]
     assert max(behind) <= 3, behind

@@ -13,24 +13,10 @@ from swarm_infiltration.experiments.offline import OfflineEpisode
 from swarm_models.oracle import OracleModel, OracleParams
 from swarm_models.outputs import estimate_of
 from swarm_models.registry import model
-from swarm_msgs_py.convert import WorldArrays
 from swarm_sim.random_scenario import random_scenario
 from swarm_sim.scenario import load_scenario, tick_stamp_ns
+from swarm_sim.views import world_arrays
 from swarm_sim.world import reset, step
-
-
-def arrays(world, scenario) -> WorldArrays:
-    return WorldArrays(
-        world.tick,
-        tick_stamp_ns(world.tick),
-        world.defender_pos,
-        world.defender_vel,
-        world.attacker_pos,
-        world.attacker_vel,
-        np.asarray(scenario.target, dtype=np.float64),
-        scenario.target_radius,
-        scenario.capture_radius,
-    )
 
 
 @pytest.mark.parametrize("scenario", [load_scenario("hard"), random_scenario(3)], ids=["hard", "random-3"])
@@ -41,7 +27,7 @@ def test_the_oracle_gives_the_true_swarm_and_the_worlds_current_waypoint(scenari
     seen = set()
     for _ in range(2400):  # 40 s: several laps' worth of waypoint switches
         world = step(world, np.zeros(2), scenario, 10**6)
-        oracle.observe(arrays(world, scenario))
+        oracle.observe(world_arrays(world, scenario, tick_stamp_ns(world.tick)))
         estimate = estimate_of(oracle.update(None))
         if world.tick > 1:
             assert estimate["current"] == world.waypoint_index, world.tick
