@@ -143,7 +143,7 @@ def _peer(env: dict[str, str], enclave: str | None, keystore_dir: Path, *args: s
             ROS_SECURITY_KEYSTORE=str(keystore_dir),
             ROS_SECURITY_ENCLAVE_OVERRIDE=enclave,
         )
-    cmd = ["python3", str(PEER), *args]
+    cmd = [sys.executable, str(PEER), *args]
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
