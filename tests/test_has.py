@@ -178,8 +178,9 @@ def test_an_update_out_of_time_holds_the_stalest_forecasts_last(monkeypatch):
 
 @pytest.mark.slow
 def test_cold_fits_happen_one_per_update_while_warming_up():
-    """The warm-up fits each series' active order, then the other orders, one per update; after it no update
-    fits cold, and every update forecasts every series."""
+    """The warm-up fits each series' active order, then the other orders, one per update (meanwhile the switch
+    rule keeps l1 where l2 has no model yet: deferred); after it no update fits cold, and every update forecasts
+    every series."""
     scenario = load_scenario("medium")
     world = reset(scenario, 40, np.random.default_rng(1), 0.0)
     model = EllipseForecaster()
@@ -191,3 +192,4 @@ def test_cold_fits_happen_one_per_update_while_warming_up():
             unfitted.append(sum(len(s.unfitted()) for s in model.series_))
             assert model.predict(30).shape == (30, 5) and np.all(np.isfinite(model.predict(30)))
     assert unfitted[:11] == list(range(9, -1, -1)) + [0] and set(unfitted[10:]) == {0}
+    assert model.deferred_ > 0
