@@ -136,6 +136,7 @@ def main() -> None:
     sizes = sorted(args.defenders)
     results = {n: measure(scenario, n, args.samples, args.budget_ms, args.has_budget_ms) for n in sizes}
     rows = []
+    fits: dict[str, float] = {}
     print(f"{'stage':>14} | {'defenders':>9} | {'p50 ms':>8} | {'p99 ms':>8} | {'max ms':>8} | {'p50 / first':>11}")
     print("-" * 75)
     for stage in STAGES:
@@ -154,10 +155,9 @@ def main() -> None:
                 f"{stage:>14} | {n:>9} | {row['p50_ms']:>8.3f} | {row['p99_ms']:>8.3f} | {row['max_ms']:>8.3f} | "
                 f"{row['p50_ms'] / first:>10.2f}x"
             )
-        slope = exponent(sizes, [r["p50_ms"] for r in rows if r["stage"] == stage])
-        print(f"{stage:>14} | {'exponent':>9} | {slope:>8.2f}")
+        fits[stage] = exponent(sizes, [r["p50_ms"] for r in rows if r["stage"] == stage])
+        print(f"{stage:>14} | {'exponent':>9} | {fits[stage]:>8.2f}")
         print("-" * 75)
-    fits = {stage: exponent(sizes, [r["p50_ms"] for r in rows if r["stage"] == stage]) for stage in STAGES}
     if args.json:
         args.json.write_text(
             json.dumps(

@@ -47,11 +47,10 @@ def add_parser(sub) -> None:
 
 
 def _grant(name: str, args: argparse.Namespace) -> Any:
-    from swarm_infiltration.security.keystore import ENCLAVE, KeystoreError
+    from swarm_infiltration.security.keystore import KeystoreError, enclave_name
     from swarm_infiltration.security.policy import GRAPH, Grant
 
-    if not ENCLAVE.match(name):
-        raise KeystoreError(f"enclave {name!r} is not an enclave name: expected a ROS name such as /planner")
+    enclave_name(name)  # a name error before a missing grant's
     if args.publish or args.subscribe or args.node:
         return Grant(tuple(args.publish), tuple(args.subscribe), args.node)
     if name in GRAPH:

@@ -131,6 +131,13 @@ def _ca(root: Path, role: str) -> tuple[x509.Certificate, ec.EllipticCurvePrivat
     return cert, key
 
 
+def enclave_name(name: str) -> str:
+    """``name`` when it is an enclave name (:data:`ENCLAVE`); a KeystoreError otherwise."""
+    if not ENCLAVE.match(name):
+        raise KeystoreError(f"enclave {name!r} is not an enclave name: expected a ROS name such as /planner")
+    return name
+
+
 def enclave_dir(root: Path, name: str) -> Path:
     """Where enclave ``name`` lives in the keystore at ``root`` (rcl's lookup: ``enclaves`` + the name)."""
     return Path(root) / "enclaves" / name.lstrip("/")
@@ -149,9 +156,7 @@ def create_enclave(root: Path, name: str, grant: Grant) -> Path:
     root = Path(root)
     if not _is_keystore(root):
         raise KeystoreError(f"keystore {str(root)!r} is not a keystore: expected a folder made by 'keystore create'")
-    if not ENCLAVE.match(name):
-        raise KeystoreError(f"enclave {name!r} is not an enclave name: expected a ROS name such as /planner")
-    folder = enclave_dir(root, name)
+    folder = enclave_dir(root, enclave_name(name))
     id_cert, id_key = _ca(root, "identity_ca")
     perm_cert, perm_key = _ca(root, "permissions_ca")
     key = _key()

@@ -6,9 +6,9 @@ The governance rejects unauthenticated participants and encrypts discovery, live
 and metadata (SROS2's default). The permissions follow the graph (ARCHITECTURE.md section 4): only the simulator
 publishes the world topics, only the model publishes its output, only the planner publishes the attacker's
 commands (a replay republishes a recording's other topics); the recorder, the launcher's monitor and the live
-view subscribe (the live view and every node also
-report on /diagnostics). Every node may also publish ``ros_discovery_info`` (the node graph ROS 2 tools read),
-/rosout, /parameter_events and the replies of its own parameter services, and take their requests.
+view subscribe (the live view and every node also report on /diagnostics). Every node may also publish
+``ros_discovery_info`` (the node graph ROS 2 tools read), /rosout, /parameter_events and the replies of its own
+parameter services, and take their requests.
 
 ROS names map onto DDS topic names as ROS 2 maps them: a topic ``/a/b`` is ``rt/a/b``, a service ``/n/s``
 takes ``rq/n/sRequest`` and answers on ``rr/n/sReply``. Permission topics may hold the specification's
@@ -26,6 +26,8 @@ from swarm_msgs_py.runtime.parameter_services import PARAMETER_EVENTS
 from swarm_msgs_py.topics import TOPICS
 
 SCHEMA = "http://www.w3.org/2001/XMLSchema-instance"
+SENSED_TOPICS = ("/attacker/detections", "/attacker/tracked_defenders", "/attacker/odom", "/attacker/goal")
+"""The robot-style topics of sensing mode (ARCHITECTURE.md section 11)."""
 WORLD_TOPICS = (
     "/clock",
     "/swarm/state",
@@ -33,17 +35,13 @@ WORLD_TOPICS = (
     "/attacker/pose",
     "/episode/status",
     "/visualization/markers",
-    "/attacker/odom",
-    "/attacker/detections",
-    "/attacker/tracked_defenders",
-    "/attacker/goal",
+    *SENSED_TOPICS,
 )
-"""What the simulator publishes: the world, its views and the robot-style topics of sensing mode."""
+"""What the simulator publishes: the world, its views and the robot-style topics."""
 MODEL_TOPICS = ("/swarm_model/ellipses", "/swarm_model/estimate")
 COMMANDS = ("/attacker/cmd_accel", "/attacker/cmd_vel")
 """What moves the attacker: only the planner publishes them (a replay of a recording does not)."""
 COMMAND_TOPICS = (*COMMANDS, "/attacker/plan")
-SENSED_TOPICS = ("/attacker/detections", "/attacker/tracked_defenders", "/attacker/odom", "/attacker/goal")
 ALL_TOPICS = tuple(t.name for t in TOPICS)
 ROSOUT = "/rosout"
 """Where an rclpy or rclcpp node logs (each creates its writer at start-up)."""
@@ -80,15 +78,14 @@ def dds_topic(ros_name: str) -> str:
     return "rt" + ros_name if ros_name.startswith("/") else "rt/" + ros_name
 
 
-def _topics(publish: list[str], subscribe: list[str], grant: Grant) -> None:
-    publish += [dds_topic(t) for t in grant.publish]
-    subscribe += [dds_topic(t) for t in grant.subscribe]
-    publish += [DISCOVERY_TOPIC, dds_topic(ROSOUT)]
-    subscribe.append(DISCOVERY_TOPIC)
-    if grant.node is not None:
-        publish.append(dds_topic(PARAMETER_EVENTS))
-        subscribe.append(f"rq/{grant.node}/*Request")  # its parameter services
-        publish.append(f"rr/{grant.node}/*Reply")
+def _topics(grant: Grant) -> tuple[list[str], list[str]]:
+    """The DDS topics ``grant`` lets its enclave publish and subscribe to, ROS's bookkeeping included."""
+    publish = [*map(dds_topic, grant.publish), DISCOVERY_TOPIC, dds_topic(ROSOUT)]
+    subscribe = [*map(dds_topic, grant.subscribe), DISCOVERY_TOPIC]
+    if grant.node is not None:  # its parameter services
+        publish += [dds_topic(PARAMETER_EVENTS), f"rr/{grant.node}/*Reply"]
+        subscribe.append(f"rq/{grant.node}/*Request")
+    return publish, subscribe
 
 
 def _domains(parent: ET.Element, domain_id: int) -> None:
@@ -140,10 +137,7 @@ def permissions_xml(
     ET.SubElement(validity, "not_after").text = not_after.strftime("%Y-%m-%dT%H:%M:%S")
     allow = ET.SubElement(element, "allow_rule")
     _domains(allow, domain_id)
-    publish: list[str] = []
-    subscribe: list[str] = []
-    _topics(publish, subscribe, grant)
-    for kind, names in (("publish", publish), ("subscribe", subscribe)):
+    for kind, names in zip(("publish", "subscribe"), _topics(grant), strict=True):
         topics = ET.SubElement(ET.SubElement(allow, kind), "topics")
         for name in sorted(set(names)):
             ET.SubElement(topics, "topic").text = name
