@@ -13,7 +13,10 @@ Stages, each as its node runs it:
 - ``DSS iteration``: one DSS-1 learning iteration on the inferred waypoints;
 - ``plan cycle``: a whole cycle of the default planner's sequence search (``dss1_cem``: forecast, hazard,
   cross-entropy rounds within ``--budget-ms``, the interaction-aware re-scoring) with the attacker at the
-  swarm's edge, cycles one tick apart, on the true swarm's parameters and waypoints.
+  swarm's edge, cycles one tick apart, on the true swarm's parameters and waypoints;
+- ``plan cycle, unbounded``: the same without the bounds that keep it within its budget at large swarms, the
+  baseline in the same run: the forecasts built ``chunk`` ticks a cycle whatever they cost
+  (``forecast_share=None``) and the whole swarm re-simulated in the re-scoring (``local_radius=None``).
 
     python benchmarks/bench_scaling.py [--defenders 60 120 240 480 1000] [--samples 100] [--budget-ms 12]
         [--json FILE] [--png FILE]
@@ -48,7 +51,7 @@ from swarm_sim.world import reset, step
 DEFENDERS = (60, 120, 240, 480, 1000)
 WARM_TICKS = 1200
 """Ticks the swarm patrols before anything is measured (DSS's observation phase is 1000)."""
-STAGES = ("world step", "WorldState", "PoseArray", "HAS update", "DSS iteration", "plan cycle")
+STAGES = ("world step", "WorldState", "PoseArray", "HAS update", "DSS iteration", "plan cycle", "plan cycle, unbounded")
 
 
 def timed(fn: Callable[[], object], samples: int, prepare: Callable[[], object] = lambda: None) -> np.ndarray:
@@ -94,15 +97,19 @@ def measure(scenario, n: int, samples: int, budget_ms: float, has_budget_ms: flo
     out["HAS update"] = timed(lambda: has.update(time.perf_counter), samples, has_sample)
     out["DSS iteration"] = timed(dss.iterate, max(10, samples // 5))
     out["plan cycle"] = plan_cycles(scenario, state["world"], budget_ms, samples)
+    out["plan cycle, unbounded"] = plan_cycles(
+        scenario, state["world"], budget_ms, samples, forecast_share=None, local_radius=None
+    )
     return out
 
 
-def plan_cycles(scenario, world, budget_ms: float, cycles: int) -> np.ndarray:
+def plan_cycles(scenario, world, budget_ms: float, cycles: int, **bounds) -> np.ndarray:
     """Milliseconds of ``cycles`` whole cycles of the DSS sequence search, one tick apart, the attacker just
-    outside the swarm and facing it (the first 5, which fill the forecast, left out)."""
+    outside the swarm and facing it (the first 5, which fill the forecast, left out); ``bounds``: the
+    :class:`~attacker_planner.sequence_models.DSSSequence` fields of the unbounded baseline."""
     edge = world.defender_pos.mean(axis=0) + [np.ptp(world.defender_pos[:, 0]) / 2 + 40.0, 0.0]
     velocity = np.array([-1.0, 0.0])
-    sequence = DSSSequence(SequencePlanner(np.random.default_rng(0), budget_s=budget_ms / 1e3))
+    sequence = DSSSequence(SequencePlanner(np.random.default_rng(0), budget_s=budget_ms / 1e3), **bounds)
     estimate = {"params": scenario.boids, "waypoints": scenario.waypoint_array}
     target = np.array(scenario.target, dtype=np.float64)
     times = []
@@ -137,8 +144,8 @@ def main() -> None:
     results = {n: measure(scenario, n, args.samples, args.budget_ms, args.has_budget_ms) for n in sizes}
     rows = []
     fits: dict[str, float] = {}
-    print(f"{'stage':>14} | {'defenders':>9} | {'p50 ms':>8} | {'p99 ms':>8} | {'max ms':>8} | {'p50 / first':>11}")
-    print("-" * 75)
+    print(f"{'stage':>21} | {'defenders':>9} | {'p50 ms':>8} | {'p99 ms':>8} | {'max ms':>8} | {'p50 / first':>11}")
+    print("-" * 82)
     for stage in STAGES:
         first = float(np.median(results[sizes[0]][stage]))
         for n in sizes:
@@ -152,12 +159,12 @@ def main() -> None:
             }
             rows.append(row)
             print(
-                f"{stage:>14} | {n:>9} | {row['p50_ms']:>8.3f} | {row['p99_ms']:>8.3f} | {row['max_ms']:>8.3f} | "
+                f"{stage:>21} | {n:>9} | {row['p50_ms']:>8.3f} | {row['p99_ms']:>8.3f} | {row['max_ms']:>8.3f} | "
                 f"{row['p50_ms'] / first:>10.2f}x"
             )
         fits[stage] = exponent(sizes, [r["p50_ms"] for r in rows if r["stage"] == stage])
-        print(f"{stage:>14} | {'exponent':>9} | {fits[stage]:>8.2f}")
-        print("-" * 75)
+        print(f"{stage:>21} | {'exponent':>9} | {fits[stage]:>8.2f}")
+        print("-" * 82)
     if args.json:
         args.json.write_text(
             json.dumps(

@@ -134,6 +134,45 @@ def test_swarm_forecast_is_extended_and_re_anchored_a_chunk_at_a_time():
     assert forecast.full_simulations_ == 2  # too old: redone at once
 
 
+def test_an_anytime_forecast_builds_a_new_estimate_at_most_a_given_number_of_ticks_a_call():
+    """With ``most`` neither a new estimate nor age redoes the horizon at once: the forecast in use, on the
+    estimate it was started on, serves until the one on the new estimate is built ``most`` ticks a call; its
+    buffer makes room by dropping the ticks already past, and what it gives is the same simulation."""
+    from attacker_planner.swarm_forecast import SwarmForecast
+
+    scenario = load_scenario("medium")
+    world = reset(scenario, 30, np.random.default_rng(2), 0.0)
+    for _ in range(200):
+        world = step(world, np.zeros(2), scenario, 10**9)
+    params, wps = scenario.boids.as_array(), scenario.waypoint_array
+    state = (world.defender_pos, world.defender_vel, world.waypoint_index)
+    forecast = SwarmForecast(horizon=50, reanchor_ticks=10, max_age_ticks=40, chunk=40)
+    old = simulate_swarm(*state, wps, params, 400)[:, 0]
+    forecast.positions(world.tick, *state, wps, params, most=7)
+    changed = params.copy()
+    changed[0] += 5.0  # a new estimate, far beyond the tolerance
+    new = simulate_swarm(*state, wps, changed, 400)[:, 0]
+    got, built = [], []
+    for k in range(1, 12):
+        got.append(forecast.positions(world.tick + k, *state, wps, changed, most=7))
+        built.append(forecast.pending_.ticks if forecast.pending_ is not None else None)
+    assert forecast.full_simulations_ == 1
+    assert built[:3] == [7, 14, 21]
+    np.testing.assert_array_equal(got[0], old[1:51])  # the old estimate's forecast while the new one is built
+    swapped = next(k for k, ticks in enumerate(built) if ticks is None)  # 7 a call reaches the 50 + k needed
+    assert swapped == 8
+    np.testing.assert_array_equal(got[swapped], new[8:58])  # anchored at tick + 1 on the new estimate
+    # far past max_age_ticks, kept and extended (the buffer dropping what is past), never redone at once
+    for k in range(12, 300):
+        out = forecast.positions(world.tick + k, *state, wps, changed, most=0)
+    assert forecast.full_simulations_ == 1
+    np.testing.assert_allclose(out, new[298:348], atol=1e-9)
+    unbounded = SwarmForecast(horizon=50, reanchor_ticks=10, max_age_ticks=40, chunk=40)
+    unbounded.positions(world.tick, *state, wps, params)
+    unbounded.positions(world.tick + 1, *state, wps, changed)
+    assert unbounded.full_simulations_ == 2  # without ``most``, a new estimate is redone at once, as before
+
+
 def test_a_new_track_count_re_anchors_the_forecast_a_chunk_at_a_time_not_at_once():
     """Sensing mode: the tracks' count changes from frame to frame; only the near forecast (exact_count) is
     redone at once, the long one keeps the defenders it has until a run on the new tracks is built."""

@@ -217,6 +217,45 @@ def test_the_interaction_forecast_predicts_the_pull_towards_the_attacker_better(
     assert (np.median(ratios, axis=0) < 0.9).all(), ratios
 
 
+def test_the_local_re_scoring_simulates_the_attackers_neighbourhood_and_keeps_the_rest_forecast():
+    """Two groups 1000 px apart, the waypoint far from both: the re-scoring of a path through the first
+    simulates only its members (``local_radius``) and counts the second at its forecast positions; as the
+    groups cannot feel each other, that is exactly the re-scoring of the whole swarm."""
+    scenario = replace(load_scenario("medium"), waypoints=((1000.0, 4000.0),))
+    rng = np.random.default_rng(3)
+    groups = [centre + rng.uniform(-40.0, 40.0, (12, 2)) for centre in ([500.0, 500.0], [1500.0, 500.0])]
+    pos, vel = np.concatenate(groups), np.zeros((24, 2))
+    params, wps = scenario.boids.as_array(), scenario.waypoint_array
+    forecast = simulate_swarm(pos, vel, 0, wps, params, 90)[:, 0]
+    accels = np.tile([-0.1, 0.0], (90, 1))
+    attacker_pos, attacker_vel = np.array([600.0, 500.0]), np.array([-1.0, 0.0])
+    path, _ = track_commands(attacker_pos, attacker_vel, np.tile([-1.1, 0.0], (1, 1, 1)), np.array([90]), 1.0, 0.1)
+    path = path[:, 0]
+
+    def resimulate(a: np.ndarray, members: np.ndarray | None = None) -> np.ndarray:
+        return interaction_forecast(pos, vel, 0, wps, params, attacker_pos, attacker_vel, a, 5.0, members)
+
+    def hazard(local_radius):
+        return DefenderHazard(
+            forecast, np.ones(90), 6.0, interaction=resimulate, local_radius=local_radius, defenders=24
+        )
+
+    local, whole = hazard(220.0), hazard(None)
+    members = local.neighbourhood(path, 60)
+    np.testing.assert_array_equal(members, np.arange(12))
+    np.testing.assert_array_equal(whole.neighbourhood(path, 60), np.arange(24))
+    got = local.rescore(path, accels, members, None, 60)
+    want = whole.rescore(path, accels, np.arange(24), None, 60)
+    assert got[2] == want[2] == 60
+    np.testing.assert_allclose(got[1], want[1], atol=1e-9)
+    assert got[1][:60].min() < 30.0  # the path runs through the first group
+    # the second group still counts where it is the nearest: a path past it, re-scored on the first group
+    beside = np.tile([1450.0, 500.0], (90, 1))
+    clear = local.rescore(beside, np.zeros((90, 2)), np.arange(12), None, 60)[1]
+    nearest = np.linalg.norm(forecast[:60, 12:] - beside[:60, None], axis=2).min(axis=1)
+    np.testing.assert_allclose(clear[:60], np.minimum(nearest, local.caps_[:60]), atol=1e-9)
+
+
 def _gap_scenario():
     """The swarm patrols across the straight line from the attacker to the target (x = 760, y 380 -> 620)."""
     return replace(
@@ -312,17 +351,31 @@ def test_the_search_is_anytime_and_warm_started():
     np.testing.assert_allclose(planner._warm(3)[0], plan.commands[3])
 
 
+def test_a_round_draws_only_the_samples_the_budget_still_affords():
+    """At 0.08 ms a candidate and 9 ms of the 12 ms budget spent, the first round scores 37 candidates: its 22
+    fixed ones and 15 drawn; with 11.5 ms spent, at least ``elite`` are drawn; without a clock, ``samples``."""
+    hazard = DefenderHazard(np.full((800, 1, 2), 5000.0), np.ones(800), 6.0)
+    start, target = np.array([100.0, 100.0]), np.array([900.0, 100.0])
+    for spent, candidates in ((0.009, 37), (0.0115, 28), (None, 70)):
+        planner = SequencePlanner(np.random.default_rng(0), max_rounds=1, budget_s=0.012)
+        planner.candidate_s_ = 0.00008
+        assert len(planner._families(start, target)) == 22
+        clock = None if spent is None else (lambda spent=spent: spent)
+        plan = planner.plan(0, start, np.zeros(2), target, 10.0, hazard, clock, 0.0)
+        assert plan.candidates == candidates, spent
+
+
 def _timed_hazard(now: list[float], per_tick_s: float, simulated: list[int]) -> DefenderHazard:
     """A DSS hazard whose interaction-aware simulation advances the clock ``now`` by ``per_tick_s`` a tick."""
     horizon = SequencePlanner(np.random.default_rng(0)).horizon
     forecast = np.full((horizon, 1, 2), 1000.0)
 
-    def interaction(accels: np.ndarray) -> np.ndarray:
-        now[0] += per_tick_s * len(accels)
+    def interaction(accels: np.ndarray, members: np.ndarray) -> np.ndarray:
+        now[0] += per_tick_s * len(accels) * len(members)
         simulated.append(len(accels))
-        return np.full((len(accels), accels.shape[1], 1, 2), 1000.0)
+        return np.full((len(accels), accels.shape[1], len(members), 2), 1000.0)
 
-    return DefenderHazard(forecast, np.ones(horizon), 6.0, interaction=interaction)
+    return DefenderHazard(forecast, np.ones(horizon), 6.0, interaction=interaction, local_radius=None)
 
 
 def test_no_re_scoring_is_begun_that_would_end_past_the_budget():
@@ -341,10 +394,11 @@ def test_no_re_scoring_is_begun_that_would_end_past_the_budget():
 
 def test_the_first_re_scoring_simulates_only_the_ticks_the_budget_still_affords():
     """9 ms of the 12 ms budget spent, 0.1 ms a tick: 30 of the 90 ticks wanted; past the budget, the floor
-    ``min_rescore_ticks``. The measured cost per tick is learned from each re-scoring."""
-    for spent, ticks in ((0.009, 30), (0.0115, 20), (0.0, 90)):
+    ``min_rescore_ticks``, but only the ticks that end before ``deadline_s`` (15 ms). The measured cost per
+    tick is learned from each re-scoring."""
+    for spent, ticks in ((0.009, 30), (0.0115, 20), (0.0, 90), (0.01355, 14), (0.016, 1)):
         now, simulated = [spent], []
-        planner = SequencePlanner(np.random.default_rng(0), budget_s=0.012, min_rescore_ticks=20)
+        planner = SequencePlanner(np.random.default_rng(0), budget_s=0.012, min_rescore_ticks=20, deadline_s=0.015)
         planner.rescore_tick_s_ = 0.0001
         path = np.zeros((planner.horizon, 2))
         pool = [Candidate(100.0, np.zeros((8, 2)), path, path, planner.horizon, 0.0, 0, True)]

@@ -124,10 +124,15 @@ class DefenderHazard:
     """DSS: hazard from the clearance to the forecast defenders (H, N, 2) of ticks 1..H.
 
     The clearance of tick t is read out to ``cap`` px, or r + :data:`CLEARANCE_TAIL`·σ_t where that is
-    farther (``caps_``). ``interaction(accels)`` (optional) re-simulates the swarm with the attacker
-    applying ``accels`` (T, k, 2) and returns the defenders (T, k, N, 2); rollouts that pass within
-    ``interaction_radius`` px of the forecast swarm in its first T ticks are then re-scored on it
-    (:meth:`interacting`, :meth:`rescore`).
+    farther (``caps_``). ``interaction(accels, members)`` (optional) re-simulates the defenders ``members``
+    (indices into the state's N; None: all) with the attacker applying ``accels`` (T, k, 2) and returns them
+    (T, k, M, 2); rollouts that pass within ``interaction_radius`` px of the forecast swarm in its first T
+    ticks are then re-scored on it (:meth:`interacting`, :meth:`rescore`). With ``local_radius`` only the
+    defenders that the shared forecast brings within that many px of the rollout in those ticks are
+    re-simulated (the attacker's neighbourhood: at 1000 defenders a fifth to a third of the swarm); the others
+    keep their forecast positions, which an attacker that never comes that near them barely moves (what it
+    costs in accuracy: docs/scaling.md). Where the forecast does not hold the state's defenders column by
+    column (tracks of another count), all are re-simulated.
     """
 
     forecast: np.ndarray
@@ -137,6 +142,9 @@ class DefenderHazard:
     interaction: Callable[[np.ndarray], np.ndarray] | None = None
     interaction_ticks: int = 90
     interaction_radius: float = 70.0
+    local_radius: float | None = 220.0
+    defenders: int | None = None
+    """The number of defenders of the state the interaction re-simulates (None: the forecast's)."""
     caps_: np.ndarray = field(init=False, repr=False)
     grids_: object = field(init=False, repr=False)
     _scored: np.ndarray | None = field(init=False, default=None, repr=False)
@@ -167,20 +175,43 @@ class DefenderHazard:
         ``interaction_ticks``, and ``until`` where fewer count (a rollout's ticks up to its arrival)."""
         return max(1, min(self.interaction_ticks, ticks, ticks if until is None else until))
 
+    def _by_column(self) -> bool:
+        """Whether the forecast holds the state's defenders column by column (the same count)."""
+        return self.defenders is None or self.defenders == self.forecast.shape[1]
+
+    def neighbourhood(self, path: np.ndarray, ticks: int) -> np.ndarray:
+        """The state's defenders (indices) a re-scoring of the first ``ticks`` of ``path`` (H, 2) simulates:
+        with ``local_radius`` those the shared forecast brings that near it in those ticks, else all (class
+        docstring)."""
+        if self.local_radius is None or not self._by_column():
+            return np.arange(self.forecast.shape[1] if self.defenders is None else self.defenders)
+        offset = self.forecast[:ticks] - path[:ticks, None]
+        near = np.einsum("tnc,tnc->tn", offset, offset).min(axis=0, initial=np.inf)
+        return np.flatnonzero(near < self.local_radius**2)
+
     def rescore(
-        self, paths: np.ndarray, accels: np.ndarray, until: int | None = None, most: int | None = None
+        self,
+        path: np.ndarray,
+        accels: np.ndarray,
+        members: np.ndarray,
+        until: int | None = None,
+        most: int | None = None,
     ) -> tuple[np.ndarray, np.ndarray, int]:
-        """(hazard (H, k), clearance (H, k), ticks) of k rollouts whose first ``ticks`` use the
-        interaction-aware swarm (:meth:`rescore_ticks`, and at most ``most``: what the cycle's budget still
-        affords); the ticks after those keep the shared forecast's clearance."""
-        base = clearance(paths, self.grids_)
-        ticks = self.rescore_ticks(paths.shape[0], until)
+        """(hazard (H,), clearance (H,), ticks) of a rollout (H, 2) whose first ``ticks`` use the
+        interaction-aware swarm of the defenders ``members`` (:meth:`neighbourhood`; :meth:`rescore_ticks`,
+        and at most ``most``: what the cycle's budget still affords); the others, and the ticks after those,
+        keep the shared forecast's clearance."""
+        base = clearance(path[:, None], self.grids_)[:, 0]
+        ticks = self.rescore_ticks(len(path), until)
         ticks = ticks if most is None else max(1, min(ticks, most))
-        swarm = self.interaction(np.ascontiguousarray(accels[:ticks]))
-        for i in range(paths.shape[1]):
-            own = swarm_grids(swarm[:, i], self.caps_[:ticks])
-            base[:ticks, i] = clearance(paths[:ticks, i : i + 1], own)[:, 0]
-        return clearance_hazard(base, self.capture_radius, self.sigma), base, ticks
+        swarm = self.interaction(np.ascontiguousarray(accels[:ticks, None]), members)[:, 0]
+        own = clearance(path[:ticks, None], swarm_grids(swarm, self.caps_[:ticks]))[:, 0]
+        if self._by_column() and len(members) < self.forecast.shape[1]:
+            rest = np.delete(self.forecast[:ticks], members, axis=1) - path[:ticks, None]
+            if rest.shape[1]:
+                own = np.minimum(own, np.sqrt(np.einsum("tnc,tnc->tn", rest, rest).min(axis=1)))
+        base[:ticks] = own
+        return clearance_hazard(base[:, None], self.capture_radius, self.sigma)[:, 0], base, ticks
 
 
 def extrapolate(defender_pos: np.ndarray, defender_vel: np.ndarray, ticks: int) -> np.ndarray:
@@ -222,7 +253,10 @@ class EllipseHazard:
     def rescore_ticks(self, ticks: int, until: int | None = None) -> int:
         return 0
 
-    def rescore(self, paths, accels, until=None, most=None):
+    def neighbourhood(self, path: np.ndarray, ticks: int) -> np.ndarray:
+        return np.zeros(0, dtype=np.int64)
+
+    def rescore(self, path, accels, members, until=None, most=None):
         raise TypeError("the ellipse hazard re-scores nothing: it marks no rollout as interacting")
 
     def __call__(self, paths: np.ndarray) -> np.ndarray:

@@ -14,19 +14,22 @@ loiter point. Each cycle is an anytime cross-entropy search:
    discounted by ``discount`` per tick of lookahead, or with ``departure_px`` per tick of approach: from the
    first tick the plan is that many px nearer the target, so that holding first does not make a dash's
    risk cheaper), refits a Gaussian to the best ``elite`` and samples the next round from it;
-3. rounds stop at ``budget_s`` on the injected clock (or ``max_rounds``); the best plan so far is always there;
+3. rounds stop at ``budget_s`` on the injected clock (or ``max_rounds``), and a round draws only as many
+   samples as the budget still affords (at least ``elite``; at 1000 defenders the forecast and its grids take
+   half the budget before the first round, docs/scaling.md); the best plan so far is always there;
    a plan that does not reach the target within the horizon still has to get there later: once the openings
    (plans that reach the target) of at least ``patience_ticks``/2 have been seen, it also costs what waiting
    for an opening has cost in this run (:meth:`SequencePlanner.later_cost`, optimal stopping on the openings
    of the last ``patience_ticks``: the cheapest rule "go at the first opening at most θ" over the thresholds
    θ, priced as the ticks waited plus the opening's own cost beyond the optimistic time to go), so the
    attacker waits for a gap that is worth its wait, not for one that never comes (both models);
-4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the
-   swarm are re-scored on a swarm that sees the attacker on their own path, best first: the first always,
-   over as many of its ticks as the budget still affords at the measured cost per simulated tick (at least
-   ``min_rescore_ticks``), so that the cycle ends within its budget and the command reaches the simulator
-   before its next tick; another only if all of its ticks fit. Near candidates that were not re-scored
-   cannot be chosen while a checked one exists.
+4. when the hazard can re-score (DSS's interaction-aware forecast), the best candidates that come near the swarm are
+   re-scored on a swarm that sees the attacker on their own path (the defenders of its neighbourhood,
+   :meth:`~attacker_planner.plan_cost.DefenderHazard.neighbourhood`), best first: the first always, over as many of
+   its ticks as the budget still affords at the measured cost of a simulated defender-tick (at least
+   ``min_rescore_ticks`` where they end before ``deadline_s``), so that the cycle ends within its budget and the
+   command reaches the simulator before its next tick; another only if all of its ticks fit. Near candidates that
+   were not re-scored cannot be chosen while a checked one exists.
 
 Deterministic for a seeded generator and a fixed number of rounds; no clock is read unless one is given.
 """
@@ -61,10 +64,25 @@ class Hazard(Protocol):
     def rescore_ticks(self, ticks: int, until: int | None = None) -> int:
         """How many first ticks of a rollout of ``ticks`` a re-scoring simulates."""
 
+    def neighbourhood(self, path: np.ndarray, ticks: int) -> np.ndarray:
+        """The defenders (indices of the state's) a re-scoring of the first ``ticks`` of ``path`` (H, 2)
+        simulates."""
+
     def rescore(
-        self, paths: np.ndarray, accels: np.ndarray, until: int | None = None, most: int | None = None
+        self,
+        path: np.ndarray,
+        accels: np.ndarray,
+        members: np.ndarray,
+        until: int | None = None,
+        most: int | None = None,
     ) -> tuple[np.ndarray, np.ndarray, int]:
-        """(hazard, clearance, ticks simulated) of rollouts re-scored on a swarm that sees the attacker."""
+        """(hazard, clearance, ticks simulated) of a rollout re-scored on a swarm that sees the attacker."""
+
+
+def smoothed(average: float, sample: float, rate: float = 0.2) -> float:
+    """A measured cost's moving average moved ``rate`` of the way to ``sample`` (the sample itself while
+    there is none, ``average`` <= 0)."""
+    return sample if average <= 0.0 else average + rate * (sample - average)
 
 
 class Candidate(NamedTuple):
@@ -122,10 +140,18 @@ class SequencePlanner:
     detour_angles: tuple[float, ...] = (45.0, -45.0, 90.0, -90.0, 135.0, -135.0)
     departure_px: float | None = None
     min_rescore_ticks: int = 30
+    deadline_s: float = 0.014
+    """Where a cycle must end whatever its budget (before the simulator's next tick, 16.7 ms, with room for
+    the command's publication): the re-scoring's floor gives way to it."""
     best_: np.ndarray | None = field(default=None, init=False)
     best_tick_: int = field(default=-1, init=False)
     openings_: deque = field(default_factory=deque, init=False)
     rescore_tick_s_: float = field(default=0.0, init=False)
+    """Measured seconds per simulated defender-tick of the re-scoring (moving average)."""
+    rescore_defenders_: int = field(default=1, init=False)
+    """Defenders the last re-scoring simulated (what the next is expected to)."""
+    candidate_s_: float = field(default=0.0, init=False)
+    """Measured seconds of scoring one candidate (moving average)."""
 
     def __post_init__(self) -> None:
         self.ends_ = segment_ends(self.durations)
@@ -258,16 +284,22 @@ class SequencePlanner:
         rounds = 0
         later = self.later(tick)
         opening = math.inf
+        scored = 0
         while True:
-            noise = self.rng.standard_normal((self.samples, *mean.shape))
-            drawn = self._clip(mean + std * noise)
             seeds = [mean[None]] if rounds else [fixed, *(() if warm is None else (warm[None],))]
             if pool:
                 seeds.append(pool[0].commands[None])
+            seeded = sum(len(seed) for seed in seeds)
+            noise = self.rng.standard_normal((self._affordable(clock, started, seeded), *mean.shape))
+            drawn = self._clip(mean + std * noise)
             commands = np.ascontiguousarray(np.concatenate([*seeds, drawn]))
+            t0 = clock() if clock is not None else 0.0
             cost, paths, accels, reach, captures, start = self._score(
                 commands, pos, vel, target, reach_radius, hazard, later
             )
+            if clock is not None:
+                self.candidate_s_ = smoothed(self.candidate_s_, (clock() - t0) / len(commands))
+            scored += len(commands)
             reaching = reach < self.horizon
             if reaching.any():
                 excess = float(cost[reaching].min()) - float(np.linalg.norm(to_target)) / TOP_SPEED
@@ -286,7 +318,7 @@ class SequencePlanner:
             std = np.maximum(elite.std(axis=0), self.min_std)
             # leave room for re-scoring the best near candidate on the interaction-aware forecast
             any_near = any(item.near for item in pool)  # only a hazard that re-scores marks candidates near
-            reserve = self.rescore_tick_s_ * hazard.rescore_ticks(self.horizon) if any_near else 0.0
+            reserve = self._rescore_s(hazard.rescore_ticks(self.horizon)) if any_near else 0.0
             if rounds >= self.max_rounds or (clock is not None and clock() - started + reserve >= self.budget_s):
                 break
         chosen, rescored = self._rescore(pool, hazard, clock, started)
@@ -303,10 +335,34 @@ class SequencePlanner:
             ticks_to_target=int(reach) + 1 if reach < self.horizon else None,
             capture_probability=float(-np.expm1(-captures)),
             clearance=self._clearance_of(path, reach, hazard),
-            candidates=rounds * self.samples + len(fixed),
+            candidates=scored,
             rounds=rounds,
             rescored=rescored,
         )
+
+    def _rescore_s(self, ticks: int) -> float:
+        """Expected seconds of re-scoring ``ticks`` ticks of the neighbourhood the last one simulated."""
+        return self.rescore_tick_s_ * self.rescore_defenders_ * ticks
+
+    def _left(self, clock: Callable[[], float], started: float, until_s: float | None = None) -> float:
+        """Ticks of re-scoring that still fit before ``until_s`` (the budget) at the last neighbourhood's size."""
+        return ((self.budget_s if until_s is None else until_s) - (clock() - started)) / self._rescore_s(1)
+
+    def _affordable_ticks(self, clock: Callable[[], float], started: float) -> int:
+        """Ticks the first re-scoring simulates: what the budget still affords, at least ``min_rescore_ticks``
+        but never past ``deadline_s`` (at least one)."""
+        floor = min(self.min_rescore_ticks, int(self._left(clock, started, self.deadline_s)))
+        return max(1, floor, int(self._left(clock, started)))
+
+    def _affordable(self, clock: Callable[[], float] | None, started: float, seeded: int) -> int:
+        """Samples a round draws beside its ``seeded`` fixed and carried candidates: ``samples``, or with a
+        clock as many as the budget still affords at the measured cost of a candidate once the floor of the
+        re-scoring (``min_rescore_ticks`` at the measured cost of a tick) is set aside, at least ``elite``
+        (module docstring, item 3)."""
+        if clock is None or self.candidate_s_ <= 0.0:
+            return self.samples
+        left = self.budget_s - (clock() - started) - self._rescore_s(self.min_rescore_ticks)
+        return int(np.clip(left / self.candidate_s_ - seeded, self.elite, self.samples))
 
     def _rescore(self, pool, hazard, clock, started):
         """Re-score the best near candidates on the interaction-aware forecast, best first, within the budget
@@ -319,19 +375,23 @@ class SequencePlanner:
                 checked.append(item)
                 continue
             until = int(item.reach) + 1  # the ticks it counts
-            left = None  # ticks of re-simulation the budget still affords
-            if clock is not None and self.rescore_tick_s_ > 0.0:
-                left = (self.budget_s - (clock() - started)) / self.rescore_tick_s_
-            if rescored and left is not None and left < hazard.rescore_ticks(len(item.path), until):
-                continue  # another one would end past the budget
-            most = None if left is None else max(self.min_rescore_ticks, int(left))
+            timed = clock is not None and self.rescore_tick_s_ > 0.0
+            if rescored and timed and self._left(clock, started) < hazard.rescore_ticks(len(item.path), until):
+                continue  # another one would end past the budget (at the last neighbourhood's size)
             t0 = clock() if clock is not None else 0.0
-            h, _, simulated = hazard.rescore(item.path[:, None], item.accels[:, None], until, most)
+            ticks = hazard.rescore_ticks(len(item.path), until)
+            if timed:
+                ticks = min(ticks, self._affordable_ticks(clock, started))
+            members = hazard.neighbourhood(item.path, ticks)
+            self.rescore_defenders_ = max(len(members), 1)
+            if timed:  # the same at the size of this neighbourhood
+                ticks = min(ticks, self._affordable_ticks(clock, started))
+            h, _, simulated = hazard.rescore(item.path, item.accels, members, until, ticks)
             if clock is not None:
-                per_tick = (clock() - t0) / simulated
-                self.rescore_tick_s_ += 0.2 * (per_tick - self.rescore_tick_s_) if self.rescore_tick_s_ else per_tick
-            start = np.array([item.start])
-            captures = expected_captures(h, np.array([item.reach]), self.discount, self.encounter_ticks, start)[0]
+                per = (clock() - t0) / (simulated * self.rescore_defenders_)
+                self.rescore_tick_s_ = smoothed(self.rescore_tick_s_, per)
+            start, reach = np.array([item.start]), np.array([item.reach])
+            captures = expected_captures(h[:, None], reach, self.discount, self.encounter_ticks, start)[0]
             ticks = item.cost - self.risk_cost(item.captures)  # its time to go, with the ticks of waiting if it waits
             checked.append(item._replace(cost=ticks + self.risk_cost(captures), captures=captures))
             rescored += 1

@@ -3,13 +3,17 @@ cycles: the forecast, its measured error by lookahead (:mod:`attacker_planner.au
 from them (:mod:`attacker_planner.plan_cost`). Pure: the node passes states, model outputs and a clock.
 
 - :class:`DSSSequence`: the estimated swarm simulated without the attacker (shared by all candidates,
-  :class:`~attacker_planner.swarm_forecast.SwarmForecast`, whose simulation is re-anchored on a newer state
-  only every ``reanchor_ticks``), its first ``fresh_ticks`` re-simulated from a state at most
-  ``fresh_every`` + 1 ticks old (where a few pixels decide, the forecast starts from what is seen now; a
-  60-tick simulation of 240 defenders takes 4.4 ms on one core, a third of the cycle, so it is not redone
-  every tick, and it is built half per cycle, so that no cycle pays for all of it), and, for the candidates
-  that come near it, the swarm re-simulated from the newest state with the attacker on the candidate's own
-  path up to its arrival (the defenders count it as a flock-mate, as the real ones do).
+  :class:`~attacker_planner.swarm_forecast.SwarmForecast`, whose simulation is re-anchored on a newer state only
+  every ``reanchor_ticks``), its first ``fresh_ticks`` re-simulated from a state at most ``fresh_every`` + 1 ticks
+  old (where a few pixels decide, the forecast starts from what is seen now; a 60-tick simulation of 240 defenders
+  takes 4.4 ms on one core, a third of the cycle, so it is not redone every tick, and it is built half per cycle,
+  so that no cycle pays for all of it), and, for the candidates that come near it, the swarm re-simulated from the
+  newest state with the attacker on the candidate's own path up to its arrival (the defenders count it as a
+  flock-mate, as the real ones do; with ``local_radius`` only the defenders of its neighbourhood,
+  :class:`~attacker_planner.plan_cost.DefenderHazard`). With a clock the two forecasts' building is anytime:
+  together they simulate at most ``forecast_share`` (None: unbounded) of the planner's budget a cycle, at the
+  measured cost of a simulated defender-tick, at most half of it the fresh first ticks (at 1000 defenders a tick
+  of the swarm costs about 0.3 ms, so the unbounded chunks took 10-20 ms of a 12-ms budget).
 - :class:`HASSequence`: the newest ellipse forecast, shifted to the current tick however old it is (a late
   forecast is counted, never replaced by naive), widened by its measured error, and for the first
   ``reflex_ticks`` the observed defenders' own forecast (the patrol's flow,
@@ -27,7 +31,7 @@ import numpy as np
 
 from attacker_planner.audit import ForecastAudit, defender_error, ellipse_error, per_axis_sigma, radial_quantile
 from attacker_planner.plan_cost import DefenderHazard, EllipseHazard, extrapolate
-from attacker_planner.sequence import SequencePlan, SequencePlanner
+from attacker_planner.sequence import SequencePlan, SequencePlanner, smoothed
 from attacker_planner.swarm_forecast import SwarmForecast
 from swarm_sim import kernels
 
@@ -92,12 +96,17 @@ def interaction_forecast(
     attacker_vel: np.ndarray,
     accels: np.ndarray,
     waypoint_radius: float = 5.0,
+    members: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Defender positions (T, k, N, 2) of k worlds from one state, the attacker applying ``accels`` (T, k, 2)
-    in world k and the defenders seeing it (:func:`swarm_sim.kernels.simulate_with_attacker`)."""
+    """Defender positions (T, k, M, 2) of k worlds from one state, the attacker applying ``accels`` (T, k, 2)
+    in world k and the defenders ``members`` (indices; None: all N) seeing it
+    (:func:`swarm_sim.kernels.simulate_with_attacker`)."""
     ticks, k = accels.shape[0], accels.shape[1]
-    pos = np.repeat(np.asarray(defender_pos, np.float64)[None], k, axis=0)
-    vel = np.repeat(np.asarray(defender_vel, np.float64)[None], k, axis=0)
+    defender_pos, defender_vel = np.asarray(defender_pos, np.float64), np.asarray(defender_vel, np.float64)
+    if members is not None:
+        defender_pos, defender_vel = defender_pos[members], defender_vel[members]
+    pos = np.repeat(defender_pos[None], k, axis=0)
+    vel = np.repeat(defender_vel[None], k, axis=0)
     out = np.empty((ticks, k, *pos.shape[1:]))
     kernels.simulate_with_attacker(
         pos,
@@ -114,18 +123,19 @@ def interaction_forecast(
     return out
 
 
-def joined(first: np.ndarray, then: np.ndarray) -> np.ndarray:
+def joined(first: np.ndarray, then: np.ndarray, buffer: np.ndarray | None = None) -> np.ndarray:
     """The forecast ticks of ``first`` (T1, N1, 2) followed by those of ``then`` (T2, N2, 2), each of at least
-    one defender. Forecasts anchored on tracks of different frames may hold different numbers of defenders
+    one defender, written into ``buffer`` where it is large enough (a new array otherwise). Forecasts anchored
+    on tracks of different frames may hold different numbers of defenders
     (:class:`~attacker_planner.swarm_forecast.SwarmForecast`); the part with fewer is padded with copies of its
     first defender, which changes no clearance."""
-    width = max(first.shape[1], then.shape[1])
-
-    def padded(part: np.ndarray) -> np.ndarray:
-        extra = np.repeat(part[:, :1], width - part.shape[1], axis=1)
-        return np.concatenate([part, extra], axis=1)
-
-    return np.concatenate([padded(first), padded(then)])
+    ticks, width = len(first) + len(then), max(first.shape[1], then.shape[1])
+    fits = buffer is not None and buffer.shape[0] >= ticks and buffer.shape[1] == width
+    out = buffer[:ticks] if fits else np.empty((ticks, width, 2))
+    for rows, part in ((out[: len(first)], first), (out[len(first) :], then)):
+        rows[:, : part.shape[1]] = part
+        rows[:, part.shape[1] :] = part[:, :1]
+    return out
 
 
 def _plan(planner: SequencePlanner, world: Any, hazard, clock: Callable | None, started: float | None):
@@ -145,9 +155,16 @@ class DSSSequence:
     chunk: int = 40
     fresh_ticks: int = 60
     fresh_every: int = 3
+    forecast_share: float | None = 0.3
+    local_radius: float | None = 220.0
     forecast: SwarmForecast = field(init=False)
     near: SwarmForecast = field(init=False)
     audit: ForecastAudit = field(init=False)
+    defender_tick_s_: float = field(default=0.0, init=False)
+    """Measured seconds per simulated defender-tick of the forecasts (moving average)."""
+    joined_: np.ndarray | None = field(default=None, init=False, repr=False)
+    """The joined forecast of the last cycle, whose memory the next one reuses (scratch, not learned state:
+    a cycle's hazard is not kept past it)."""
 
     def __post_init__(self) -> None:
         self.forecast = SwarmForecast(self.planner.horizon, self.reanchor_ticks, chunk=self.chunk)
@@ -165,13 +182,19 @@ class DSSSequence:
         started = clock() if clock is not None else None
         params, waypoints, current = output["params"].as_array(), output["waypoints"], output["current"]
         state = (world.tick, world.defender_pos, world.defender_vel, current, waypoints, params)
-        defenders = self.forecast.positions(*state)
+        bounded = clock is not None and self.forecast_share is not None
+        allowance = self._allowance(len(world.defender_pos)) if bounded else None
+        near = None
+        if self.fresh_ticks and len(world.defender_pos):
+            near = self._timed(self.near, state, None if allowance is None else -(-allowance // 2), clock)
+        spent = 0 if near is None else self.near.simulated_
+        defenders = self._timed(self.forecast, state, None if allowance is None else max(1, allowance - spent), clock)
         fresh = min(self.fresh_ticks, len(defenders))
-        if fresh and len(world.defender_pos):
-            defenders = joined(self.near.positions(*state)[:fresh], defenders[fresh:])
+        if fresh and near is not None:
+            defenders = self.joined_ = joined(near[:fresh], defenders[fresh:], self.joined_)
         self.audit.record(world.tick, defenders, world.ids)
 
-        def resimulate(accels: np.ndarray) -> np.ndarray:
+        def resimulate(accels: np.ndarray, members: np.ndarray | None = None) -> np.ndarray:
             return interaction_forecast(
                 world.defender_pos,
                 world.defender_vel,
@@ -182,6 +205,7 @@ class DSSSequence:
                 world.attacker_vel,
                 accels,
                 self.forecast.waypoint_radius,
+                members,
             )
 
         hazard = DefenderHazard(
@@ -190,8 +214,26 @@ class DSSSequence:
             world.capture_radius,
             interaction=resimulate if self.interaction and len(world.defender_pos) else None,
             interaction_ticks=self.interaction_ticks,
+            defenders=len(world.defender_pos),
+            local_radius=self.local_radius,
         )
         return _plan(self.planner, world, hazard, clock, started)
+
+    def _allowance(self, defenders: int) -> int:
+        """Ticks the forecasts may simulate this cycle for their fresh runs (module docstring)."""
+        if self.defender_tick_s_ <= 0.0:
+            return self.chunk  # not measured yet
+        budget = self.forecast_share * self.planner.budget_s
+        return max(1, int(budget / (self.defender_tick_s_ * max(defenders, 1))))
+
+    def _timed(self, forecast: SwarmForecast, state: tuple, most: int | None, clock: Callable | None) -> np.ndarray:
+        """``forecast``'s positions, measuring the cost of its simulated ticks on ``clock``."""
+        t0 = clock() if clock is not None else 0.0
+        out = forecast.positions(*state, most=most)
+        if clock is not None and forecast.simulated_:
+            per = (clock() - t0) / (forecast.simulated_ * max(len(state[1]), 1))
+            self.defender_tick_s_ = smoothed(self.defender_tick_s_, per)
+        return out
 
 
 @dataclass
