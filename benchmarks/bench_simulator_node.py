@@ -1,5 +1,8 @@
 """The simulator node in real time: 240 defenders at 60 Hz for 60 s of sim time, as a separate process, with
-a subscriber to /swarm/state in this process. Reports the achieved tick rate and overruns from the node's
+subscribers to /swarm/state and /swarm/defender_poses in this process (what arrives on the wire, taken as
+raw CDR so that this process's decoding does not slow it: messages received against those published, the
+largest gaps between arrivals and the latency from the source timestamp). Reports the achieved tick rate and
+overruns from the node's
 final /diagnostics, and tick jitter (lateness of each tick against its absolute deadline): the p50 of the
 last 10 s, the worst p99 of any 10 s window and the largest over the whole run (from every /diagnostics
 message), next to the same node with 0 defenders (the cost of the runtime alone) measured in the same run.
@@ -17,8 +20,10 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 from stall_witness import Stall, start_witnesses, stop_witnesses
 
 from swarm_msgs_py.diagnostics import values_of
@@ -26,6 +31,9 @@ from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_RELIABLE_LATEST, Context, Nod
 from swarm_msgs_py.runtime.discovery import discovery_from_env
 
 WorldState = message_type("swarm_msgs/msg/WorldState")
+PoseArray = message_type("geometry_msgs/msg/PoseArray")
+POSE_RATE_HZ = 30.0
+"""The simulator's ``pose_rate_hz`` (its default)."""
 DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
 
 
@@ -33,10 +41,18 @@ def run(defenders: int, args: argparse.Namespace) -> dict[str, str]:
     ctx = Context(args=[], discovery=discovery_from_env())
     node = Node("bench_listener", context=ctx)
     diags: list = []  # (time.monotonic() of receipt, message)
-    states = [0]
-    node.create_subscription(
-        WorldState, "/swarm/state", lambda m: states.__setitem__(0, states[0] + 1), QOS_RELIABLE_LATEST
-    )
+    arrivals: dict[str, list[float]] = {"state": [], "poses": []}  # time.monotonic() of each receipt
+    latencies: dict[str, list[int]] = {"state": [], "poses": []}  # receipt against the source timestamp, ns
+
+    def arrived(topic: str) -> Callable[[bytes, int], None]:
+        def on_sample(data: bytes, source_ns: int) -> None:  # raw: what arrives, not our decoding of it
+            arrivals[topic].append(time.monotonic())
+            latencies[topic].append(time.time_ns() - source_ns)
+
+        return on_sample
+
+    node.create_subscription(WorldState, "/swarm/state", arrived("state"), QOS_RELIABLE_LATEST, raw=True)
+    node.create_subscription(PoseArray, "/swarm/defender_poses", arrived("poses"), QOS_DEFAULT, raw=True)
     node.create_subscription(
         DiagnosticArray, "/diagnostics", lambda m: diags.append((time.monotonic(), m)), QOS_DEFAULT
     )
@@ -75,7 +91,12 @@ def run(defenders: int, args: argparse.Namespace) -> dict[str, str]:
     final = every[-1]
     final["jitter_ms_p99"] = str(max(float(v["jitter_ms_p99"]) for v in every))
     final["jitter_ms_max"] = str(max(float(v["jitter_ms_max"]) for v in every))
-    final["states_received"] = str(states[0])
+    for topic, times in arrivals.items():
+        gaps = np.diff(times) * 1e3 if len(times) > 1 else np.zeros(1)
+        final[f"{topic}_received"] = str(len(times))
+        final[f"{topic}_gap_ms_p99"] = f"{np.percentile(gaps, 99):.3f}"
+        final[f"{topic}_gap_ms_max"] = f"{gaps.max():.3f}"
+        final[f"{topic}_latency_ms_p99"] = f"{np.percentile(latencies[topic], 99) / 1e6 if times else 0.0:.3f}"
     final["own_overruns"] = str(own)
     final["machine_stalls"] = str(len(stalled))
     final["machine_stall_ms_max"] = str(max((x.ms for x in stalled), default=0.0))
@@ -117,6 +138,19 @@ def main() -> None:
             f"{v['own_overruns']:>12} | {v['machine_stalls']:>14} | {float(v['machine_stall_ms_max']):>16.1f} | "
             f"{float(v['tick_cost_ms_p99']):>16.3f} | {float(v['jitter_ms_p99']) / base:>8.2f}x"
         )
+    published = {"state": args.seconds * args.rate_hz, "poses": args.seconds * POSE_RATE_HZ}
+    print(f"\non the wire (received in this process; published: one state a tick, poses at {POSE_RATE_HZ:g} Hz)")
+    print(
+        f"{'defenders':>9} | {'topic':>5} | {'received':>8} | {'published':>9} | {'gap p99 ms':>10} | "
+        f"{'gap max ms':>10} | {'latency p99 ms':>14}"
+    )
+    for n, v in rows.items():
+        for topic, count in published.items():
+            print(
+                f"{n:>9} | {topic:>5} | {v[f'{topic}_received']:>8} | {count:>9.0f} | "
+                f"{float(v[f'{topic}_gap_ms_p99']):>10.3f} | {float(v[f'{topic}_gap_ms_max']):>10.3f} | "
+                f"{float(v[f'{topic}_latency_ms_p99']):>14.3f}"
+            )
 
 
 if __name__ == "__main__":

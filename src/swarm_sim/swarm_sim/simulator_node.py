@@ -43,6 +43,7 @@ from swarm_msgs_py.runtime import (
 )
 from swarm_sim import robot_views, views
 from swarm_sim.admission import MAX_DEFENDERS
+from swarm_sim.idle import IdleJob, IdleWork
 from swarm_sim.params import PARAMETER_NAMES
 from swarm_sim.scenario import (
     PX_S2_PER_ACCEL,
@@ -216,8 +217,15 @@ class Simulator(Node):
         self.first_tick_ns = 0
         self.ended_ns: int | None = None
         self.last_phase: int | None = None
-        self.idle_due = dict.fromkeys(("poses", "markers", "diagnostics", "young_garbage", "old_garbage"), 0)
-        self.idle_cost_ns = dict.fromkeys(self.idle_due, 0)
+        self.idle = IdleWork(
+            {
+                "poses": IdleJob(lambda: self.p["pose_rate_hz"], self.publish_poses),
+                "markers": IdleJob(lambda: self.p["markers_rate_hz"], self.publish_markers),
+                "diagnostics": IdleJob(lambda: 1.0, self.publish_diagnostics),
+                "young_garbage": IdleJob(lambda: self.p["rate_hz"], lambda: gc.collect(0)),
+                "old_garbage": IdleJob(lambda: 0.2, gc.collect),
+            }
+        )
         self.command_latency = RollingStats(TICKS_PER_SECOND * 10)
         self.command_tick = 0
         self.warm_up()
@@ -348,30 +356,9 @@ class Simulator(Node):
         self.idle_work(timer)
 
     def idle_work(self, timer: Any) -> None:
-        """Poses, markers, diagnostics and garbage collection, each only when it fits before the next deadline."""
-        rates = {
-            "poses": self.p["pose_rate_hz"],
-            "markers": self.p["markers_rate_hz"],
-            "diagnostics": 1.0,
-            "young_garbage": self.p["rate_hz"],
-            "old_garbage": 0.2,
-        }
-        jobs = {
-            "poses": self.publish_poses,
-            "markers": self.publish_markers,
-            "diagnostics": self.publish_diagnostics,
-            "young_garbage": lambda: gc.collect(0),
-            "old_garbage": gc.collect,
-        }
-        for name, rate in rates.items():
-            now = time.monotonic_ns()
-            if rate <= 0 or now < self.idle_due[name]:
-                continue
-            if timer.next_call_ns - now < 2 * self.idle_cost_ns[name]:
-                continue  # not enough slack left in this tick: try after the next one
-            jobs[name]()
-            self.idle_cost_ns[name] = time.monotonic_ns() - now
-            self.idle_due[name] = max(self.idle_due[name] + int(1e9 / rate), now)
+        """Poses, markers, diagnostics and garbage collection, each only when it fits before the next deadline
+        (:class:`swarm_sim.idle.IdleWork`)."""
+        self.idle.run(time.monotonic_ns, timer.next_call_ns)
 
     # outputs --------------------------------------------------------------------------------------------------
     def phase(self) -> int:
@@ -414,6 +401,7 @@ class Simulator(Node):
             **self.command_latency.summary("command_latency_ticks"),
             **self.counts,
             "dropped.undecodable": self.undecodable(),
+            **{f"idle_skipped.{name}": self.idle.skipped_.get(name, 0) for name in self.idle.jobs},
         }
         level = WARN if values["overruns"] or self.counts["commands_dropped"] else OK
         self.diag_pub.publish(diagnostic_array(self.sim_stamp_ns(), "simulator: ticks", values, level))
