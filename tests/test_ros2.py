@@ -22,6 +22,7 @@ import pytest
 import yaml
 
 from swarm_msgs_py.definitions import custom_type_names, type_hash
+from swarm_msgs_py.runtime import QOS_LATCHED
 from swarm_msgs_py.topics import TOPICS
 from swarm_sim.scenario import load_scenario
 
@@ -133,8 +134,10 @@ SUBSCRIBER = textwrap.dedent(
     """
     import importlib, json, sys, time
     import rclpy
-    from rclpy.qos import qos_profile_sensor_data
-    topics = json.loads(sys.argv[1])
+    from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+    topics, latched = json.loads(sys.argv[1]), json.loads(sys.argv[3])
+    # a latched topic is published once: a late joiner reads it as ROS users do, transient local
+    late_joiner = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     rclpy.init()
     node = rclpy.create_node("ros_user")
     seen = {name: 0 for name in topics}
@@ -145,7 +148,8 @@ SUBSCRIBER = textwrap.dedent(
     for name, kind in topics.items():
         pkg, _, base = kind.split("/")
         cls = getattr(importlib.import_module(f"{pkg}.msg"), base)
-        node.create_subscription(cls, name, counter(name), qos_profile_sensor_data)
+        qos = late_joiner if name in latched else qos_profile_sensor_data
+        node.create_subscription(cls, name, counter(name), qos)
     deadline = time.monotonic() + float(sys.argv[2])
     while time.monotonic() < deadline and not all(seen.values()):
         rclpy.spin_once(node, timeout_sec=0.1)
@@ -169,7 +173,7 @@ def test_an_rclpy_node_subscribes_to_every_topic_of_the_graph(workspace, node_en
     env = dict(workspace, ROS_DOMAIN_ID=str(domain_id))
     topics = json.dumps({t.name: t.type for t in TOPICS})
     subscriber = subprocess.Popen(
-        [sys.executable, "-c", SUBSCRIBER, topics, "150"],
+        [sys.executable, "-c", SUBSCRIBER, topics, "150", json.dumps([t.name for t in TOPICS if t.qos is QOS_LATCHED])],
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
