@@ -14,8 +14,9 @@ Anytime (``most``, the ticks a call may simulate beyond extending the forecast i
 its budget and the measured cost of a tick): the fresh forecast is then built at most ``most`` ticks a call, and
 neither a new estimate (parameters or waypoints) nor age makes the whole horizon be redone at once. The forecast in
 use, simulated with the estimate it was started on, stays the best one there is until the fresh one, on the
-estimate of its start, is complete; a newer estimate then starts the next one. At 1000 defenders a whole horizon is
-about 860 simulated ticks, a quarter of a second on one core (docs/scaling.md)."""
+estimate of its start, is complete; a newer estimate then starts the next one. At 1000 defenders the sequence
+planner's whole forecast (its 240-tick horizon and the 60 fresh ticks) takes 100-160 ms on one core, as its first
+cycle shows (docs/scaling.md)."""
 
 from __future__ import annotations
 
@@ -142,7 +143,7 @@ class SwarmForecast:
             self.pending_ = self._start(tick, defender_pos, defender_vel, current_waypoint, waypoints, params)
         if self.pending_ is not None:
             needed = tick - self.pending_.start_tick + self.horizon
-            ticks = min(self.chunk, needed - self.pending_.ticks, most if anytime else self.chunk)
+            ticks = min(self.chunk, needed - self.pending_.ticks, self.chunk if most is None else most)
             if ticks > 0:
                 self.pending_.extend(ticks, self.waypoint_radius, tick)
                 self.simulated_ = ticks
