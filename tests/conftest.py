@@ -31,7 +31,7 @@ def sourced(script: Path | str, env: dict[str, str]) -> dict[str, str]:
     return dict(item.split("=", 1) for item in proc.stdout.decode().split("\0") if "=" in item)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def ros_env() -> dict[str, str]:
     """The environment of a ROS 2 Jazzy installation, or a skip that says why there is none."""
     if os.environ.get("ROS_DISTRO") and shutil.which("ros2"):
@@ -47,6 +47,42 @@ def ros_env() -> dict[str, str]:
     if env.get("ROS_DISTRO") != "jazzy":
         pytest.skip(f"ROS 2 {env.get('ROS_DISTRO')!r} found; these checks need Jazzy (type hashes, rosbag2 0.26)")
     return env
+
+
+@pytest.fixture(scope="session")
+def workspace(ros_env, tmp_path_factory) -> dict[str, str]:
+    """Every package of src/ built by colcon (swarm_msgs through rosidl), and the environment with the
+    workspace sourced, as ``source install/setup.bash`` gives it (built once per test run)."""
+    base = tmp_path_factory.mktemp("ros_ws")
+    colcon = Path(sys.executable).parent / "colcon"
+    cmd = [str(colcon), "--log-base", str(base / "log"), "build", "--base-paths", str(REPO / "src")]
+    cmd += ["--build-base", str(base / "build"), "--install-base", str(base / "install")]
+    proc = subprocess.run(cmd, cwd=base, env=ros_env, capture_output=True, text=True, timeout=1200)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
+    assert "5 packages finished" in proc.stdout, proc.stdout
+    env = sourced(base / "install/setup.bash", ros_env)
+    env["INSTALL_BASE"] = str(base / "install")
+    return env
+
+
+SECURE_BINDING = REPO / ".secure-binding"
+"""Where ``.ci/run`` installs the secure mode's binding beside the plain one (``launch_scripts/install-secure``)."""
+
+
+@pytest.fixture(scope="session")
+def secure_pythonpath() -> str:
+    """A PYTHONPATH under which this interpreter runs our nodes secure: empty where its own cyclonedds binding
+    has the DDS Security plugins, else :data:`SECURE_BINDING`; a skip that says why where neither has them."""
+    check = [sys.executable, "-c", "from swarm_msgs_py.runtime.security import plugins; plugins()"]
+    for path in ("", str(SECURE_BINDING)):
+        env = {**os.environ, "PYTHONPATH": path}
+        usable = not path or SECURE_BINDING.is_dir()
+        if usable and subprocess.run(check, env=env, capture_output=True, timeout=60).returncode == 0:
+            return path
+    pytest.skip(
+        "no cyclonedds binding with DDS Security here: `bash launch_scripts/install-secure .venv .secure-binding` "
+        "installs one (.ci/run does)"
+    )
 
 
 def pytest_configure(config: pytest.Config) -> None:

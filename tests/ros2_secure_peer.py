@@ -2,6 +2,7 @@
 
     python ros2_secure_peer.py talk TOPIC SECONDS TEXT   publish std_msgs/String TEXT on TOPIC at 20 Hz
     python ros2_secure_peer.py listen TOPIC SECONDS      print how many samples of each text arrived (JSON)
+    python ros2_secure_peer.py listen TOPIC SECONDS TYPE print how many samples of TYPE (pkg/msg/Name) arrived
 
 Security comes from rcl's variables (ROS_SECURITY_ENABLE, ROS_SECURITY_STRATEGY, ROS_SECURITY_KEYSTORE,
 ROS_SECURITY_ENCLAVE_OVERRIDE) as for any ROS 2 node.
@@ -13,13 +14,15 @@ import time
 from collections import Counter
 
 import rclpy
-from rclpy.qos import QoSProfile
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosidl_runtime_py.utilities import get_message
 from std_msgs.msg import String
 
 
 def main() -> None:
     mode, topic, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
     text = sys.argv[4] if mode == "talk" else None
+    kind = get_message(sys.argv[4]) if mode == "listen" and len(sys.argv) > 4 else String
     rclpy.init()
     node = rclpy.create_node(f"{mode}er")
     received: Counter[str] = Counter()
@@ -27,7 +30,10 @@ def main() -> None:
         pub = node.create_publisher(String, topic, QoSProfile(depth=10))
         node.create_timer(0.05, lambda: pub.publish(String(data=text)))
     else:
-        node.create_subscription(String, topic, lambda msg: received.update([msg.data]), QoSProfile(depth=10))
+        name = sys.argv[4] if kind is not String else None
+        count = (lambda msg: received.update([msg.data])) if name is None else (lambda msg: received.update([name]))
+        best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)  # matches any writer
+        node.create_subscription(kind, topic, count, QoSProfile(depth=10) if name is None else best_effort)
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)

@@ -8,6 +8,7 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 
 from swarm_msgs_py.runtime import Node, ParameterDescriptor
+from swarm_msgs_py.runtime.binding import subscription_count
 from swarm_msgs_py.runtime.parameter_services import parameter_value, python_value
 from swarm_msgs_py.runtime.qos import to_dds_qos
 from swarm_msgs_py.runtime.services import QOS_SERVICES
@@ -107,7 +108,7 @@ def test_a_request_is_answered_on_the_reply_topic_with_its_header(context):
         context.topic("rr/probe/get_parametersReply", rep_cls),
         qos=to_dds_qos(QOS_SERVICES, b"clientid=01.2.3;"),
     )
-    assert spin_until(context, lambda: writer.get_publication_matched_status().current_count > 0, timeout=20)
+    assert spin_until(context, lambda: subscription_count(writer) > 0, timeout=20)
     writer.write(req_cls(client_id=0xABCDEF, sequence_number=7, names=["rollouts", "mode"]))
     replies = []
     assert spin_until(context, lambda: replies.extend(reader.take()) or replies, timeout=20)

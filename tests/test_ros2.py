@@ -26,25 +26,9 @@ from swarm_msgs_py.runtime import QOS_LATCHED
 from swarm_msgs_py.topics import TOPICS
 from swarm_sim.scenario import load_scenario
 
-from conftest import REPO, sourced, start
+from conftest import REPO, start
 
 pytestmark = pytest.mark.slow
-
-
-@pytest.fixture(scope="module")
-def workspace(ros_env, tmp_path_factory) -> dict[str, str]:
-    """Every package of src/ built by colcon (swarm_msgs through rosidl), and the environment with the
-    workspace sourced, as ``source install/setup.bash`` gives it."""
-    base = tmp_path_factory.mktemp("ros_ws")
-    colcon = Path(sys.executable).parent / "colcon"
-    cmd = [str(colcon), "--log-base", str(base / "log"), "build", "--base-paths", str(REPO / "src")]
-    cmd += ["--build-base", str(base / "build"), "--install-base", str(base / "install")]
-    proc = subprocess.run(cmd, cwd=base, env=ros_env, capture_output=True, text=True, timeout=1200)
-    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
-    assert "5 packages finished" in proc.stdout, proc.stdout
-    env = sourced(base / "install/setup.bash", ros_env)
-    env["INSTALL_BASE"] = str(base / "install")
-    return env
 
 
 def ros2(

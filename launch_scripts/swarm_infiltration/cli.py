@@ -154,6 +154,19 @@ def _live_arguments(cmd: argparse.ArgumentParser) -> None:
     cmd.add_argument("--live-port", type=_port, default=8765, help="TCP port of the live view (8765)")
 
 
+def _secure_arguments(cmd: argparse.ArgumentParser) -> None:
+    cmd.add_argument(
+        "--secure",
+        action="store_true",
+        help="DDS Security: every node in its enclave, Enforce (also when ROS_SECURITY_ENABLE=true)",
+    )
+    cmd.add_argument(
+        "--keystore",
+        type=Path,
+        help="a secure episode's keystore, made in a new or empty folder (ROS_SECURITY_KEYSTORE, else a temporary one)",
+    )
+
+
 def _port(text: str) -> int:
     try:
         value = int(text)
@@ -196,6 +209,7 @@ def parser() -> argparse.ArgumentParser:
     _param_arguments(run)
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object (no status line)")
     _live_arguments(run)
+    _secure_arguments(run)
     replay = sub.add_parser("replay", help="republish a recording with its original timing")
     replay.add_argument("file")
     replay.add_argument("--rate", type=_positive(float), default=1.0, help="speed factor (1.0)")
@@ -260,8 +274,11 @@ def run_command(args: argparse.Namespace) -> int:
         EpisodeFailedError,
         EpisodeInterruptedError,
         EpisodeLauncher,
+        default_domain_id,
     )
+    from swarm_infiltration.security.keystore import KeystoreError
     from swarm_infiltration.view.live import live_port_problem, live_warning
+    from swarm_msgs_py.runtime import UsageError
 
     problem = live_port_problem(args.live_host, args.live_port) if args.live else None
     if problem:
@@ -274,6 +291,13 @@ def run_command(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    domain_id = args.domain_id if args.domain_id is not None else default_domain_id()
+    try:
+        keystore = _episode_keystore(args, domain_id)
+    except (UsageError, KeystoreError) as exc:
+        option = "--keystore" if isinstance(exc, KeystoreError) and args.keystore else "--secure"
+        print(f"swarm-infiltration run: error: {option}: {exc}", file=sys.stderr)
+        return 2
     config = EpisodeConfig(
         scenario=args.scenario,
         defenders=args.defenders,
@@ -283,7 +307,7 @@ def run_command(args: argparse.Namespace) -> int:
         time_limit_s=args.time_limit_s,
         start_bearing_deg=args.start_bearing_deg,
         record=str(Path(args.record).resolve()) if args.record else None,
-        domain_id=args.domain_id,
+        domain_id=domain_id,
         sim_params=args.sim_param,
         model_params=args.model_param,
         planner_params=args.planner_param,
@@ -293,6 +317,7 @@ def run_command(args: argparse.Namespace) -> int:
         sensing=sensing,
         sensing_overrides=overrides,
         metres_per_px=args.metres_per_px,
+        keystore=keystore and str(keystore),
     )
     live_warning("swarm-infiltration run", args)
     if args.log_dir:
@@ -312,6 +337,23 @@ def run_command(args: argparse.Namespace) -> int:
     else:
         print(format_summary(summary))
     return 0
+
+
+def _episode_keystore(args: argparse.Namespace, domain_id: int) -> Path | None:
+    """The keystore of a secure episode (``--secure``, ``--keystore`` or rcl's ``ROS_SECURITY_ENABLE=true``), made
+    or checked for ``domain_id``; None for a plain one. Raises UsageError where this binding cannot run secure."""
+    import os
+    import tempfile
+
+    from swarm_infiltration.launch.launcher import ENCLAVES
+    from swarm_infiltration.security.keystore import episode_keystore
+    from swarm_msgs_py.runtime.security import plugins
+
+    if not (args.secure or args.keystore or os.environ.get("ROS_SECURITY_ENABLE") == "true"):
+        return None
+    plugins()
+    root = args.keystore or os.environ.get("ROS_SECURITY_KEYSTORE") or tempfile.mkdtemp(prefix="swarm-keystore-")
+    return episode_keystore(Path(root), domain_id, [*ENCLAVES.values(), "/launcher"])
 
 
 def sweep_command(args: argparse.Namespace) -> int:

@@ -133,11 +133,13 @@ class HostilePeer:
 
     It tracks the simulator's states as a node of the episode would (:class:`~swarm_sim.admission.EpisodeAdmission`),
     so its own messages, which it hears too, never move its idea of the newest tick; it starts only once it
-    has seen a real state, so the first state it admits is the simulator's."""
+    has seen a real state, so the first state it admits is the simulator's. A peer that cannot hear the episode
+    (a stranger to a secure graph) is given its swarm size, ``defenders``, and starts at once around tick 0."""
 
-    def __init__(self, node: Node, huge_every: int = 200) -> None:
+    def __init__(self, node: Node, huge_every: int = 200, defenders: int | None = None) -> None:
         self.huge_every = huge_every
         self.episode = EpisodeAdmission()
+        self.assumed_defenders = defenders
         self.rounds = 0
         self.sent: Counter[str] = Counter()
         topics = {topic for topic, _ in (*KINDS.values(), *HUGE.values())}
@@ -162,14 +164,14 @@ class HostilePeer:
         kinds = dict(KINDS)
         if self.rounds % self.huge_every == self.huge_every - 1:
             kinds.update(HUGE)
-        tick, defenders = self.episode.states.tick, self.episode.defenders
+        tick, defenders = self.episode.states.tick or 0, self.episode.defenders or self.assumed_defenders
         for kind, (topic, build) in kinds.items():
             yield kind, topic, build(tick, defenders)
 
     def publish_round(self) -> bool:
         """One message of every kind (and of the huge kinds every ``huge_every`` rounds); False (nothing
-        sent) until the first real state has arrived."""
-        if self.episode.defenders is None:
+        sent) until the first real state has arrived, unless the swarm size was given."""
+        if self.episode.defenders is None and self.assumed_defenders is None:
             return False
         corrupted: set[str] = set()
         for kind, topic, msg in self._round():

@@ -55,6 +55,15 @@ MODULES = {
 }
 
 
+ENCLAVES = {
+    "simulator": "/simulator",
+    "model": "/swarm_model",
+    "planner": "/planner",
+    "recorder": "/recorder",
+    "live": "/foxglove",
+}
+"""The enclave each node runs in when the episode is secure (:data:`swarm_infiltration.security.policy.GRAPH`);
+the launcher's own monitor runs in ``/launcher``."""
 RESPAWNABLE = ("model", "planner")
 VIEWERS = ("live",)
 """Nodes whose death is reported but does not fail the episode: they only show it."""
@@ -115,6 +124,19 @@ class EpisodeConfig:
     sensing: str = "off"
     sensing_overrides: dict[str, Any] = field(default_factory=dict)
     metres_per_px: float = 1.0
+    keystore: str | None = None
+    """A secure episode's keystore (absolute; :func:`swarm_infiltration.security.keystore.episode_keystore`):
+    every node runs in its enclave of :data:`ENCLAVES` under ``ROS_SECURITY_STRATEGY=Enforce``. None: plain."""
+
+    def security_env(self) -> dict[str, str]:
+        """rcl's security variables of this episode's nodes (none for a plain one)."""
+        if self.keystore is None:
+            return {}
+        return {
+            "ROS_SECURITY_ENABLE": "true",
+            "ROS_SECURITY_STRATEGY": "Enforce",
+            "ROS_SECURITY_KEYSTORE": self.keystore,
+        }
 
     def sensing_settings(self) -> tuple[str, dict[str, Any], float]:
         """The sensing mode, its overrides and ``metres_per_px``: this config's, where ``sim_params`` items
@@ -173,7 +195,8 @@ class EpisodeConfig:
             nodes["recorder"] = _args({"output": self.record, "metadata_json": json.dumps(meta)}, [])
         if self.live_host is not None:
             nodes["live"] = _args({"host": self.live_host, "port": self.live_port}, [])
-        return {name: [sys.executable, "-m", MODULES[name], *args] for name, args in nodes.items()}
+        enclave = (lambda name: ["--enclave", ENCLAVES[name]]) if self.keystore else (lambda name: [])
+        return {name: [sys.executable, "-m", MODULES[name], *args, *enclave(name)] for name, args in nodes.items()}
 
 
 def _args(params: dict[str, Any], extra: list[str]) -> list[str]:
@@ -251,8 +274,7 @@ class EpisodeLauncher:
             self._spawn(name, "w")
 
     def _spawn(self, name: str, mode: str) -> None:
-        env = {**os.environ, "ROS_DOMAIN_ID": str(self.domain_id), "PYTHONUNBUFFERED": "1"}
-        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        env = self._env()
         with (self.log_dir / f"{name}.log").open(mode) as log:  # a respawned node appends to its log
             self.children[name] = subprocess.Popen(
                 self.commands[name],
@@ -262,6 +284,15 @@ class EpisodeLauncher:
                 stdin=subprocess.DEVNULL,
                 preexec_fn=_child_setup(NICENESS[name]),
             )
+
+    def _env(self) -> dict[str, str]:
+        """The nodes' environment: this episode's domain, loopback discovery unless set, its security."""
+        env = {**os.environ, "ROS_DOMAIN_ID": str(self.domain_id), "PYTHONUNBUFFERED": "1"}
+        env.update(self.config.security_env())
+        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        if self.config.keystore is not None:
+            env.pop("ROS_SECURITY_ENCLAVE_OVERRIDE", None)  # each node has its own enclave
+        return env
 
     def _check_children(self) -> bool:
         """Handle the nodes that ended since the last check; True once the simulator ended cleanly."""
@@ -311,10 +342,11 @@ class EpisodeLauncher:
     def run(self) -> dict[str, Any]:
         cfg = self.config
         ctx = Context(
-            args=[],
+            args=["--ros-args", "--enclave", "/launcher"],
             discovery=DiscoveryConfig(
                 self.domain_id, os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST").upper() or "LOCALHOST", ()
             ),
+            env={**os.environ, **cfg.security_env()},
         )
         monitor = _Monitor(ctx)
         progress = Progress(int(cfg.time_limit_s * TICKS_PER_SECOND), self.progress)

@@ -61,7 +61,7 @@ def _grant(name: str, args: argparse.Namespace) -> Any:
 
 
 def keystore_command(args: argparse.Namespace) -> int:
-    from swarm_infiltration.security.keystore import KeystoreError, create_enclave, create_keystore
+    from swarm_infiltration.security.keystore import KeystoreError, create_enclave, create_graph_keystore
     from swarm_infiltration.security.policy import GRAPH
 
     try:
@@ -72,9 +72,7 @@ def keystore_command(args: argparse.Namespace) -> int:
                     domain = _domain(os.environ.get("ROS_DOMAIN_ID") or "0")
                 except argparse.ArgumentTypeError as exc:
                     raise KeystoreError(f"ROS_DOMAIN_ID: {exc}") from None
-            create_keystore(args.dir, domain)
-            for name, grant in GRAPH.items():
-                create_enclave(args.dir, name, grant)
+            create_graph_keystore(args.dir, domain)
             print(f"keystore {args.dir} (domain {domain}): enclaves {', '.join(GRAPH)}")
         else:
             for name in args.names:

@@ -29,7 +29,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.hazmat.primitives.serialization import pkcs7
 from cryptography.x509.oid import NameOID
 
-from swarm_infiltration.security.policy import Grant, governance_xml, permissions_xml
+from swarm_infiltration.security.policy import GRAPH, Grant, governance_xml, permissions_xml
 
 CA_NAME = "sros2CA"
 VALID_DAYS = 3650
@@ -170,3 +170,35 @@ def create_enclave(root: Path, name: str, grant: Grant) -> Path:
     _write(folder / "permissions.xml", document)
     _write(folder / "permissions.p7s", sign(document, perm_cert, perm_key))
     return folder
+
+
+def create_graph_keystore(root: Path, domain_id: int) -> None:
+    """A new keystore at ``root`` for ``domain_id`` with one enclave per node of the graph (:data:`.policy.GRAPH`)."""
+    create_keystore(root, domain_id)
+    for name, grant in GRAPH.items():
+        create_enclave(root, name, grant)
+
+
+def episode_keystore(root: Path, domain_id: int, enclaves: list[str]) -> Path:
+    """The keystore an episode on ``domain_id`` runs in, as an absolute path: made at ``root`` when that is a new
+    or empty folder, else checked (it governs ``domain_id`` and has every one of ``enclaves``). Raises
+    KeystoreError naming what does not fit."""
+    root = Path(root).resolve()
+    if not _is_keystore(root):
+        if root.is_dir() and any(root.iterdir()):
+            raise KeystoreError(f"keystore {str(root)!r} is not a keystore: expected one, or a new or empty folder")
+        create_graph_keystore(root, domain_id)
+        return root
+    governed = keystore_domain(root)
+    if governed != domain_id:
+        raise KeystoreError(
+            f"keystore {str(root)!r} governs domain {governed}, not the episode's {domain_id}: "
+            f"run with --domain-id {governed}, or give a new folder"
+        )
+    missing = [name for name in enclaves if not (enclave_dir(root, name) / "permissions.p7s").is_file()]
+    if missing:
+        raise KeystoreError(
+            f"keystore {str(root)!r} has no enclave {missing[0]}: add it with "
+            f"'swarm-infiltration keystore enclave {root} {missing[0]}'"
+        )
+    return root

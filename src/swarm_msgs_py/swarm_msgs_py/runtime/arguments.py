@@ -1,4 +1,4 @@
-"""ROS 2 command-line arguments: ``--ros-args -p name:=value -r from:=to --params-file file.yaml``.
+"""ROS 2 command-line arguments: ``--ros-args -p name:=value -r from:=to --params-file file.yaml --enclave /name``.
 
 Parsing follows rcl: everything between ``--ros-args`` and ``--`` (or the end) is a ROS argument, values of
 ``-p`` are YAML, parameter files use the ROS 2 layout (node name, or a ``/**`` wildcard, as top key, then
@@ -45,6 +45,7 @@ class RosArguments:
     node_name: str | None = None
     namespace: str | None = None
     log_level: str = "info"
+    enclave: str | None = None
     user_args: list[str] = field(default_factory=list)
 
     def overrides_for(self, node_name: str, namespace: str) -> dict[str, ParameterOverride]:
@@ -72,6 +73,7 @@ def _ros_parser() -> _Parser:
     parser.add_argument("-p", "--param", dest="param", action=_Ordered, metavar="NAME:=VALUE")
     parser.add_argument("-r", "--remap", dest="remap", action=_Ordered, metavar="FROM:=TO")
     parser.add_argument("--params-file", dest="params_file", action=_Ordered, metavar="FILE")
+    parser.add_argument("-e", "--enclave", dest="enclave", default=None, metavar="/NAME")
     parser.add_argument(
         "--log-level",
         dest="log_level",
@@ -145,7 +147,9 @@ def parse_ros_arguments(argv: list[str]) -> RosArguments:
         ns = _ros_parser().parse_args(ros)
     except argparse.ArgumentError as exc:
         raise UsageError(f"--ros-args: {exc}") from None
-    result = RosArguments(log_level=ns.log_level, user_args=user)
+    if ns.enclave is not None and not _NAMESPACE.match(ns.enclave):
+        raise UsageError(f"--enclave {ns.enclave!r} is invalid: expected an absolute name like /simulator")
+    result = RosArguments(log_level=ns.log_level, enclave=ns.enclave, user_args=user)
     for kind, value in ns.items:
         if kind == "params_file":
             result.overrides.extend(load_params_file(value))

@@ -1,6 +1,7 @@
 """Node, publishers, subscriptions, timers and clocks: the rclpy-shaped core of the runtime.
 
-One :class:`Context` per process owns the DDS participant (USER_DATA ``enclave=/;``), the wait set that
+One :class:`Context` per process owns the DDS participant (USER_DATA ``enclave=<name>;``; secured as
+:mod:`swarm_msgs_py.runtime.security` reads rcl's variables), the wait set that
 :mod:`swarm_msgs_py.runtime.spin` blocks on, and the ``ros_discovery_info`` writer through which ROS 2 tools
 learn our node names (rmw_dds_common/ParticipantEntitiesInfo with 16-byte gids, as rmw_cyclonedds does).
 Every reader and writer carries USER_DATA ``typehash=RIHS01_...;`` with its type's REP 2011 hash.
@@ -12,13 +13,13 @@ import logging
 import math
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
-# The raw-bytes take and write of the pinned cyclonedds: a malformed sample can then be dropped alone,
+# The raw-bytes write of the binding (the raw take is in binding.py): a malformed sample can be dropped alone,
 # and recorded CDR can be replayed without decoding it.
-from cyclonedds._clayer import ddspy_take, ddspy_write
-from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds._clayer import ddspy_write
+from cyclonedds.core import DDSException, ReadCondition, WaitSet
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy, Qos
@@ -27,14 +28,15 @@ from cyclonedds.topic import Topic
 
 from swarm_msgs_py.definitions import type_hash
 from swarm_msgs_py.runtime.arguments import RosArguments, UsageError, parse_ros_arguments, resolve_topic
+from swarm_msgs_py.runtime.binding import ANY_STATE, matched_publications, subscription_count, take_raw
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig, discovery_from_env
 from swarm_msgs_py.runtime.parameter_services import ParameterServices
 from swarm_msgs_py.runtime.parameters import ParameterDescriptor, ParameterSpec, coerce
 from swarm_msgs_py.runtime.qos import QOS_LATCHED, QoSProfile, as_profile, to_dds_qos
+from swarm_msgs_py.runtime.security import security_from_env
 from swarm_msgs_py.runtime.services import Service
 from swarm_msgs_py.runtime.types import message_type, ros_type_name
 
-_ANY_STATE = SampleState.Any | ViewState.Any | InstanceState.Any
 DISCOVERY_TOPIC = "ros_discovery_info"
 TIME_TYPE = "builtin_interfaces/msg/Time"
 
@@ -46,12 +48,19 @@ def _typehash_user_data(cls: type) -> bytes:
 class Context:
     """Process-wide state: ROS arguments, the participant, the wait set and the ROS graph announcement."""
 
-    def __init__(self, args: list[str] | None = None, discovery: DiscoveryConfig | None = None) -> None:
+    def __init__(
+        self,
+        args: list[str] | None = None,
+        discovery: DiscoveryConfig | None = None,
+        env: Mapping[str, str] | None = None,
+    ) -> None:
+        """``env``: where rcl's variables are read (the process's environment by default)."""
         self.arguments: RosArguments = parse_ros_arguments(sys.argv[1:] if args is None else args)
-        self.discovery = discovery or discovery_from_env()
+        self.discovery = discovery or discovery_from_env(env)
         xml = self.discovery.cyclonedds_xml()
         self._domain = Domain(self.discovery.domain_id, xml) if xml is not None else None
-        self.participant = DomainParticipant(self.discovery.domain_id, qos=Qos(Policy.Userdata(data=b"enclave=/;")))
+        self.security = security_from_env(self.arguments.enclave, env)
+        self.participant = self._participant()
         self.waitset = WaitSet(self.participant)
         self.nodes: list[Node] = []
         self._topics: dict[str, Topic] = {}
@@ -67,6 +76,22 @@ class Context:
         self.ok = True
         self.stop_requested = False
         self.exit_code = 0
+
+    def _participant(self) -> DomainParticipant:
+        """The process's participant: in its enclave (``enclave=<name>;``), secured when rcl's variables say so."""
+        name = self.security.enclave if self.security else (self.arguments.enclave or "/")
+        policies = self.security.policies() if self.security else []
+        qos = Qos(Policy.Userdata(data=f"enclave={name};".encode()), *policies)
+        try:
+            return DomainParticipant(self.discovery.domain_id, qos=qos)
+        except DDSException as exc:
+            if self.security is None:
+                raise
+            raise UsageError(
+                f"enclave {name!r} ({self.security.directory}) could not be loaded by DDS Security: {exc}; "
+                "check that its certificates come from the keystore's CA and its permissions cover domain "
+                f"{self.discovery.domain_id}"
+            ) from None
 
     def request_stop(self, exit_code: int = 0) -> None:
         """Make ``spin`` return (a node ending its own run, or SIGINT/SIGTERM)."""
@@ -160,7 +185,7 @@ class Publisher:
             raise RuntimeError(f"writing raw sample on {self.topic_name} failed ({ret})")
 
     def get_subscription_count(self) -> int:
-        return self.writer.get_publication_matched_status().current_count
+        return subscription_count(self.writer)
 
 
 class Subscription:
@@ -190,20 +215,17 @@ class Subscription:
             ctx.topic(f"rt{topic}", cls),
             qos=to_dds_qos(qos, _typehash_user_data(cls)),
         )
-        self.condition = ReadCondition(self.reader, _ANY_STATE)
+        self.condition = ReadCondition(self.reader, ANY_STATE)
         ctx.waitset.attach(self.condition)
         self._context = ctx
 
     def get_publisher_count(self) -> int:
-        return len(self.reader.get_matched_publications())
+        return len(matched_publications(self.reader))
 
     def take_and_dispatch(self) -> int:
         """Deliver every waiting sample to the callback (the raw bytes if ``raw``); return how many."""
-        taken = ddspy_take(self.reader._ref, _ANY_STATE, 256)
-        if isinstance(taken, int):
-            return 0
         delivered = 0
-        for data, info in taken:
+        for data, info in take_raw(self.reader, 256):
             if not info.valid_data:
                 continue
             self.received += 1

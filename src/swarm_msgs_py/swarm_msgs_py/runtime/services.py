@@ -18,27 +18,31 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from cyclonedds._clayer import ddspy_take
-from cyclonedds.core import InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds.core import ReadCondition, WaitSet
 from cyclonedds.pub import DataWriter
-from cyclonedds.qos import Policy
 from cyclonedds.sub import DataReader
 
 from swarm_msgs_py.definitions import type_hash
+from swarm_msgs_py.runtime.binding import (
+    ANY_STATE,
+    matched_publications,
+    matched_subscriptions,
+    publication_user_data,
+    subscription_user_data,
+    take_raw,
+)
 from swarm_msgs_py.runtime.qos import QoSProfile, to_dds_qos
 from swarm_msgs_py.runtime.types import REQUEST_HEADER, message_type, service_wire_type
 
 QOS_SERVICES = QoSProfile(depth=10)
 """rmw_qos_profile_services_default: reliable, keep-last 10, volatile."""
 REPLY_WAIT_S = 1.0
-_ANY_STATE = SampleState.Any | ViewState.Any | InstanceState.Any
 _ids = itertools.count(1)
 
 
-def _user_data_key(qos: Any, key: str) -> str | None:
+def _user_data_key(data: bytes | None, key: str) -> str | None:
     """The value of ``key=value;`` in an endpoint's USER_DATA, or None."""
-    data = next((p.data for p in qos if isinstance(p, Policy.Userdata)), b"") if qos is not None else b""
-    for item in data.decode(errors="replace").split(";"):
+    for item in (data or b"").decode(errors="replace").split(";"):
         name, _, value = item.partition("=")
         if name == key:
             return value
@@ -77,7 +81,7 @@ class Service:
         self.writer = DataWriter(ctx.participant, reply[0], qos=reply[1])
         response = message_type(f"{srv_type}_Response")
         self.response_fields = {f.name for f in response.__dataclass_fields__.values()}
-        self.condition = ReadCondition(self.reader, _ANY_STATE)
+        self.condition = ReadCondition(self.reader, ANY_STATE)
         ctx.waitset.attach(self.condition)
         self._context = ctx
         self.pending: list[tuple[float, str | None, Any]] = []
@@ -87,24 +91,18 @@ class Service:
     def _client_reader_matched(self, client: str | None) -> bool:
         if client is None:
             return True
-        for handle in self.writer.get_matched_subscriptions():
-            endpoint = self.writer.get_matched_subscription_data(handle)
-            if endpoint is not None and _user_data_key(endpoint.qos, "clientid") == client:
-                return True
-        return False
+        return any(
+            _user_data_key(subscription_user_data(self.writer, handle), "clientid") == client
+            for handle in matched_subscriptions(self.writer)
+        )
 
     def _client_of(self, publication_handle: int) -> str | None:
-        try:
-            endpoint = self.reader.get_matched_publication_data(publication_handle)
-        except Exception:
-            return None
-        return _user_data_key(endpoint.qos, "clientid") if endpoint is not None else None
+        return _user_data_key(publication_user_data(self.reader, publication_handle), "clientid")
 
     def take_and_dispatch(self) -> int:
         """Answer every waiting request, and send the replies whose client can now hear them."""
-        taken = ddspy_take(self.reader._ref, _ANY_STATE, 64)
         answered = 0
-        for data, info in () if isinstance(taken, int) else taken:  # an int: nothing taken
+        for data, info in take_raw(self.reader, 64):
             if not info.valid_data:
                 continue
             try:
@@ -148,10 +146,10 @@ class Client:
         self.client_id = int.from_bytes(ctx.participant.guid.bytes[8:16], "little") ^ next(_ids)
         self.sequence = 0
         self.waitset = WaitSet(ctx.participant)
-        self.waitset.attach(ReadCondition(self.reader, _ANY_STATE))
+        self.waitset.attach(ReadCondition(self.reader, ANY_STATE))
 
     def service_is_ready(self) -> bool:
-        return bool(self.writer.get_matched_subscriptions()) and bool(self.reader.get_matched_publications())
+        return bool(matched_subscriptions(self.writer)) and bool(matched_publications(self.reader))
 
     def call(self, timeout_s: float = 5.0, **fields: Any) -> Any | None:
         """The reply (the response's fields, behind the header) to a request of ``fields``; None on timeout."""

@@ -19,10 +19,11 @@ from cyclonedds.idl._main import IdlMeta
 from rosbags.interfaces import Nodetype
 
 from swarm_msgs_py.definitions import dds_type_name, normalize_type_name, typestore
+from swarm_msgs_py.runtime.binding import OCTET
 
 _BASE_TYPES: dict[str, Any] = {
     "bool": bool,
-    "byte": t.byte,
+    "byte": OCTET,
     "char": t.uint8,
     "int8": t.int8,
     "uint8": t.uint8,
@@ -60,7 +61,7 @@ def _field(desc: tuple[Nodetype, Any]) -> tuple[Any, dataclasses.Field]:
     (subkind, subdetail), size = detail
     sub, sub_default = _field((subkind, subdetail))
     if kind == Nodetype.ARRAY:
-        if sub in (t.uint8, t.byte):
+        if sub in (t.uint8, OCTET):
             return t.array[sub, size], dataclasses.field(default_factory=lambda: bytes(size))
         default = sub_default.default if sub_default.default is not dataclasses.MISSING else None
         factory = sub_default.default_factory

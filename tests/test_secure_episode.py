@@ -1,0 +1,112 @@
+"""A secure episode (issue "A graph no stranger can join"): ``swarm-infiltration run --keystore`` starts every
+node in its enclave under Enforce. A real rclpy node (ROS 2 Jazzy) in an enclave of the same keystore receives
+/swarm/state; an rclpy node without security and one whose identity comes from another CA receive nothing; our
+HostilePeer, without security and with another CA's identity that may publish anything, gets nothing admitted
+anywhere, and the outcome is that of the same episode without them; an enclave of the keystore whose permissions lack
+/attacker/cmd_accel cannot even create its writer. Needs the secure mode's binding (``secure_pythonpath``)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+
+pytestmark = pytest.mark.slow
+EPISODE = ["--planner", "naive", "--scenario", "easy", "--defenders", "20", "--rate-hz", "120", "--time-limit-s", "40"]
+"""20 s of wall time; its outcome depends on nothing but the world and the naive planner."""
+RCLPY_PEER = REPO / "tests" / "ros2_secure_peer.py"
+STRANGER = REPO / "tests" / "secure_stranger.py"
+
+
+def keystore(*args: str) -> None:
+    cmd = [sys.executable, "-m", "swarm_infiltration.cli", "keystore", *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+
+
+def secured(env: dict[str, str], root: Path | None, enclave: str | None) -> dict[str, str]:
+    """``env`` with rcl's security variables for ``enclave`` of the keystore at ``root`` (None: none)."""
+    env = {k: v for k, v in env.items() if not k.startswith("ROS_SECURITY_")}
+    if root is not None:
+        env.update(
+            ROS_SECURITY_ENABLE="true",
+            ROS_SECURITY_STRATEGY="Enforce",
+            ROS_SECURITY_KEYSTORE=str(root),
+            ROS_SECURITY_ENCLAVE_OVERRIDE=enclave,
+        )
+    return env
+
+
+def popen(cmd: list[str], env: dict[str, str]) -> subprocess.Popen:
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def finished(proc: subprocess.Popen, timeout: float = 120) -> dict:
+    out, err = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, err[-3000:]
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def admitted_nothing_foreign(summary: dict) -> list[str]:
+    """The counters of the summary's nodes that show a message from outside the graph (none in a plain
+    episode without faults either)."""
+    nodes = {"model": summary["model"], "planner": summary["planner_status"], "simulator": summary["simulator_status"]}
+    return [
+        f"{node}.{key}={value}"
+        for node, values in nodes.items()
+        for key, value in values.items()
+        if (key.startswith("dropped.") or key in ("commands_dropped", "status_dropped")) and float(value) != 0
+    ]
+
+
+def test_a_secure_episode_is_heard_only_in_its_keystore_and_nothing_from_outside_gets_in(
+    workspace, node_env, domain_id, tmp_path, secure_pythonpath
+):
+    ours, theirs = tmp_path / "ours", tmp_path / "theirs"
+    for root in (ours, theirs):
+        keystore("create", str(root), "--domain-id", str(domain_id))
+        keystore("enclave", str(root), "/listener", "--subscribe", "/swarm/state", "--node", "listener")
+    keystore("enclave", str(theirs), "/hostile", "--publish", "*", "--subscribe", "*", "--node", "stranger_hostile")
+    env = {**node_env, "PYTHONPATH": secure_pythonpath}
+    cli = [sys.executable, "-m", "swarm_infiltration.cli", "run", *EPISODE, "--domain-id", str(domain_id), "--json"]
+    cli += ["--keystore", str(ours)]
+
+    # the episode with rclpy listeners: in our keystore, without security, and with another CA's identity
+    episode = popen(cli, env)
+    ros = {**workspace, "ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    ros["RMW_IMPLEMENTATION"] = "rmw_cyclonedds_cpp"
+    listen = [sys.executable, str(RCLPY_PEER), "listen", "/swarm/state", "14", "swarm_msgs/msg/WorldState"]
+    listeners = {
+        "ours": popen(listen, secured(ros, ours, "/listener")),
+        "plain": popen(listen, secured(ros, None, None)),
+        "other CA": popen(listen, secured(ros, theirs, "/listener")),
+    }
+    alone = finished(episode)
+    heard = {name: finished(proc) for name, proc in listeners.items()}
+    assert heard["ours"].get("swarm_msgs/msg/WorldState", 0) > 200, heard
+    assert heard["plain"] == {} and heard["other CA"] == {}, heard
+
+    # the same episode with hostile peers: without security, and another CA's identity allowed everything by
+    # that CA; and an enclave of our keystore whose permissions lack /attacker/cmd_accel trying to command
+    episode = popen(cli, env)
+    hostile = [sys.executable, str(STRANGER), "hostile", "15", "20"]
+    strangers = {
+        "plain": popen(hostile, secured(env, None, None)),
+        "other CA": popen(hostile, secured(env, theirs, "/hostile")),
+    }
+    commander = popen([sys.executable, str(STRANGER), "command", "5"], secured(env, ours, "/swarm_model"))
+    summary = finished(episode)
+    sent = {name: finished(proc) for name, proc in strangers.items()}
+    refused = finished(commander)
+    assert all(s["sent"] > 5000 for s in sent.values()), sent  # 30 rounds a second of every malformed kind
+    assert "NOT_ALLOWED_BY_SECURITY" in refused.get("refused", ""), refused  # the writer is refused
+    for run in (alone, summary):
+        assert admitted_nothing_foreign(run) == [], run
+        assert run["ticks"] > 1000 and int(run["simulator_status"]["commands_received"]) > 1000, run
+    late = [run["simulator_status"]["command_latency_ticks_max"] for run in (alone, summary)]
+    assert summary["outcome"] == alone["outcome"], (summary, alone, f"command latency at most {late} ticks")
