@@ -110,3 +110,39 @@ def test_a_secure_episode_is_heard_only_in_its_keystore_and_nothing_from_outside
         assert run["ticks"] > 1000 and int(run["simulator_status"]["commands_received"]) > 1000, run
     late = [run["simulator_status"]["command_latency_ticks_max"] for run in (alone, summary)]
     assert summary["outcome"] == alone["outcome"], (summary, alone, f"command latency at most {late} ticks")
+
+
+def test_a_secure_episode_records_and_its_recording_replays_secure_to_the_keystore_only(
+    workspace, node_env, domain_id, tmp_path, secure_pythonpath
+):
+    from swarm_infiltration.recording.bag import read_recording
+    from swarm_infiltration.security.policy import COMMANDS
+
+    ours = tmp_path / "ours"
+    keystore("create", str(ours), "--domain-id", str(domain_id))
+    keystore("enclave", str(ours), "/listener", "--subscribe", "/swarm/state", "--node", "listener")
+    env = {**node_env, "PYTHONPATH": secure_pythonpath}
+    bag = tmp_path / "secure.mcap"
+    cli = [sys.executable, "-m", "swarm_infiltration.cli"]
+    run = [*cli, "run", *EPISODE[:-1], "10", "--domain-id", str(domain_id), "--keystore", str(ours), "--json"]
+    summary = finished(popen([*run, "--record", str(bag)], env))
+    recording = read_recording(bag)
+    states = recording.messages["/swarm/state"]
+    assert len(states) >= summary["ticks"] and "/attacker/cmd_accel" in recording.types, summary
+
+    replay = popen(
+        [*cli, "replay", str(bag), "--rate", "2", "--domain-id", str(domain_id), "--keystore", str(ours)], env
+    )
+    ros = {**workspace, "ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    ros["RMW_IMPLEMENTATION"] = "rmw_cyclonedds_cpp"
+    listen = [sys.executable, str(RCLPY_PEER), "listen", "/swarm/state", "7", "swarm_msgs/msg/WorldState"]
+    listeners = {
+        "ours": popen(listen, secured(ros, ours, "/listener")),
+        "plain": popen(listen, secured(ros, None, None)),
+    }
+    out, err = replay.communicate(timeout=120)
+    kept = sum(len(items) for topic, items in recording.messages.items() if topic not in COMMANDS)
+    assert replay.returncode == 0 and f"replayed {kept} messages" in out, (out, err)
+    assert "a secure replay leaves out /attacker/cmd_accel" in err, err
+    heard = {name: finished(proc) for name, proc in listeners.items()}
+    assert heard["ours"].get("swarm_msgs/msg/WorldState", 0) > 100 and heard["plain"] == {}, heard

@@ -154,19 +154,6 @@ def _live_arguments(cmd: argparse.ArgumentParser) -> None:
     cmd.add_argument("--live-port", type=_port, default=8765, help="TCP port of the live view (8765)")
 
 
-def _secure_arguments(cmd: argparse.ArgumentParser) -> None:
-    cmd.add_argument(
-        "--secure",
-        action="store_true",
-        help="DDS Security: every node in its enclave, Enforce (also when ROS_SECURITY_ENABLE=true)",
-    )
-    cmd.add_argument(
-        "--keystore",
-        type=Path,
-        help="a secure episode's keystore, made in a new or empty folder (ROS_SECURITY_KEYSTORE, else a temporary one)",
-    )
-
-
 def _port(text: str) -> int:
     try:
         value = int(text)
@@ -209,13 +196,14 @@ def parser() -> argparse.ArgumentParser:
     _param_arguments(run)
     run.add_argument("--json", action="store_true", help="print the summary as one JSON object (no status line)")
     _live_arguments(run)
-    _secure_arguments(run)
+    keystores.add_secure_arguments(run)
     replay = sub.add_parser("replay", help="republish a recording with its original timing")
     replay.add_argument("file")
     replay.add_argument("--rate", type=_positive(float), default=1.0, help="speed factor (1.0)")
     replay.add_argument("--domain-id", type=_positive(int))
     replay.add_argument("--topics", nargs="+", metavar="TOPIC", help="replay only these topics")
     _live_arguments(replay)
+    keystores.add_secure_arguments(replay)
     report = sub.add_parser("report", help="outcome, timings and model quality of a recording")
     report.add_argument("file")
     report.add_argument("--json", action="store_true")
@@ -270,6 +258,7 @@ def run_command(args: argparse.Namespace) -> int:
         print(f"swarm-infiltration run: error: --record {args.record!r}: folder does not exist", file=sys.stderr)
         return 2
     from swarm_infiltration.launch.launcher import (
+        ENCLAVES,
         EpisodeConfig,
         EpisodeFailedError,
         EpisodeInterruptedError,
@@ -293,10 +282,9 @@ def run_command(args: argparse.Namespace) -> int:
         return 2
     domain_id = args.domain_id if args.domain_id is not None else default_domain_id()
     try:
-        keystore = _episode_keystore(args, domain_id)
+        keystore = keystores.secure_keystore(args, domain_id, [*ENCLAVES.values(), "/launcher"])
     except (UsageError, KeystoreError) as exc:
-        option = "--keystore" if isinstance(exc, KeystoreError) and args.keystore else "--secure"
-        print(f"swarm-infiltration run: error: {option}: {exc}", file=sys.stderr)
+        print(f"swarm-infiltration run: error: {keystores.secure_problem(args, exc)}", file=sys.stderr)
         return 2
     config = EpisodeConfig(
         scenario=args.scenario,
@@ -337,23 +325,6 @@ def run_command(args: argparse.Namespace) -> int:
     else:
         print(format_summary(summary))
     return 0
-
-
-def _episode_keystore(args: argparse.Namespace, domain_id: int) -> Path | None:
-    """The keystore of a secure episode (``--secure``, ``--keystore`` or rcl's ``ROS_SECURITY_ENABLE=true``), made
-    or checked for ``domain_id``; None for a plain one. Raises UsageError where this binding cannot run secure."""
-    import os
-    import tempfile
-
-    from swarm_infiltration.launch.launcher import ENCLAVES
-    from swarm_infiltration.security.keystore import episode_keystore
-    from swarm_msgs_py.runtime.security import plugins
-
-    if not (args.secure or args.keystore or os.environ.get("ROS_SECURITY_ENABLE") == "true"):
-        return None
-    plugins()
-    root = args.keystore or os.environ.get("ROS_SECURITY_KEYSTORE") or tempfile.mkdtemp(prefix="swarm-keystore-")
-    return episode_keystore(Path(root), domain_id, [*ENCLAVES.values(), "/launcher"])
 
 
 def sweep_command(args: argparse.Namespace) -> int:

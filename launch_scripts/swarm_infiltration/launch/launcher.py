@@ -43,6 +43,7 @@ from swarm_msgs_py.convert import EpisodeStatus, WorldState
 from swarm_msgs_py.diagnostics import DiagnosticArray, values_of
 from swarm_msgs_py.runtime import QOS_BEST_EFFORT_LATEST, QOS_DEFAULT, QOS_LATCHED, Context, Node, spin_once
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig
+from swarm_msgs_py.runtime.security import ENCLAVE_OVERRIDE, enforced
 from swarm_sim.scenario import TICKS_PER_SECOND, load_scenario
 from swarm_sim.sensing import sensor_of
 
@@ -130,13 +131,7 @@ class EpisodeConfig:
 
     def security_env(self) -> dict[str, str]:
         """rcl's security variables of this episode's nodes (none for a plain one)."""
-        if self.keystore is None:
-            return {}
-        return {
-            "ROS_SECURITY_ENABLE": "true",
-            "ROS_SECURITY_STRATEGY": "Enforce",
-            "ROS_SECURITY_KEYSTORE": self.keystore,
-        }
+        return {} if self.keystore is None else enforced(self.keystore)
 
     def sensing_settings(self) -> tuple[str, dict[str, Any], float]:
         """The sensing mode, its overrides and ``metres_per_px``: this config's, where ``sim_params`` items
@@ -291,7 +286,7 @@ class EpisodeLauncher:
         env.update(self.config.security_env())
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         if self.config.keystore is not None:
-            env.pop("ROS_SECURITY_ENCLAVE_OVERRIDE", None)  # each node has its own enclave
+            env.pop(ENCLAVE_OVERRIDE, None)  # each node has its own enclave
         return env
 
     def _check_children(self) -> bool:

@@ -1,4 +1,5 @@
-"""``swarm-infiltration replay``: republish a recording with its original timing (optionally to the live view)."""
+"""``swarm-infiltration replay``: republish a recording with its original timing (optionally to the live view);
+with ``--secure`` in the ``/replay`` enclave, which may republish everything but the attacker's commands."""
 
 from __future__ import annotations
 
@@ -11,13 +12,19 @@ import sys
 import time
 from collections import defaultdict
 
-from swarm_infiltration.launch.launcher import exit_description
+from swarm_infiltration.launch.launcher import ENCLAVES, exit_description
 from swarm_infiltration.recording.bag import Recording, RecordingError, read_recording
+from swarm_infiltration.security.commands import secure_keystore, secure_problem
+from swarm_infiltration.security.keystore import KeystoreError
+from swarm_infiltration.security.policy import COMMANDS
 from swarm_infiltration.view.live import live_port_problem, live_warning
-from swarm_msgs_py.runtime import Context, Node, message_type
+from swarm_msgs_py.runtime import Context, Node, UsageError, message_type
 from swarm_msgs_py.runtime.discovery import discovery_from_env
+from swarm_msgs_py.runtime.security import ENCLAVE_OVERRIDE, enforced
 from swarm_msgs_py.topics import BY_NAME
 
+REPLAY_ENCLAVE = "/replay"
+LIVE_ENCLAVE = ENCLAVES["live"]
 VIEWER_WAIT_S = 30.0
 """Seconds a replay with ``--live`` waits for the live view to subscribe before it starts."""
 
@@ -53,6 +60,12 @@ def replay(rec: Recording, rate: float, context: Context, viewers: int = 0) -> i
     return len(events)
 
 
+def _keep(rec: Recording, topics: list[str]) -> None:
+    """Replay only ``topics`` of ``rec``."""
+    rec.types = {t: rec.types[t] for t in topics}
+    rec.messages = defaultdict(list, {t: rec.messages[t] for t in topics})
+
+
 def replay_command(args: argparse.Namespace) -> int:
     problem = live_port_problem(args.live_host, args.live_port) if args.live else None
     if problem:
@@ -66,12 +79,31 @@ def replay_command(args: argparse.Namespace) -> int:
                 raise RecordingError(
                     f"--topics {unknown[0]!r} is not in the recording; it has {', '.join(sorted(rec.types))}"
                 )
-            rec.types = {t: rec.types[t] for t in args.topics}
-            rec.messages = defaultdict(list, {t: rec.messages[t] for t in args.topics})
+            _keep(rec, args.topics)
         if args.domain_id is not None:
             os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
-        context = Context(args=[], discovery=discovery_from_env())
+        discovery = discovery_from_env()
     except (RecordingError, ValueError) as exc:
+        print(f"swarm-infiltration replay: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        keystore = secure_keystore(args, discovery.domain_id, [REPLAY_ENCLAVE, LIVE_ENCLAVE])
+    except (UsageError, KeystoreError) as exc:
+        print(f"swarm-infiltration replay: error: {secure_problem(args, exc)}", file=sys.stderr)
+        return 2
+    secure = enforced(keystore) if keystore else {}
+    if keystore:
+        commands = sorted(set(rec.types) & set(COMMANDS))
+        if commands:  # the /replay enclave may not publish them (security.policy.GRAPH)
+            print(f"swarm-infiltration replay: a secure replay leaves out {', '.join(commands)}", file=sys.stderr)
+        _keep(rec, [t for t in rec.types if t not in COMMANDS])
+    try:
+        context = Context(
+            args=["--ros-args", "--enclave", REPLAY_ENCLAVE],
+            discovery=discovery,
+            env={**{k: v for k, v in os.environ.items() if k != ENCLAVE_OVERRIDE}, **secure} if keystore else None,
+        )
+    except UsageError as exc:
         print(f"swarm-infiltration replay: error: {exc}", file=sys.stderr)
         return 2
     if rec.truncated:
@@ -81,7 +113,7 @@ def replay_command(args: argparse.Namespace) -> int:
         )
     signal.signal(signal.SIGINT, lambda *_: context.request_stop())
     signal.signal(signal.SIGTERM, lambda *_: context.request_stop())
-    viewer = _start_live_view(args) if args.live else None
+    viewer = _start_live_view(args, secure) if args.live else None
     try:
         sent = replay(rec, args.rate, context, viewers=int(viewer is not None))
     finally:
@@ -96,11 +128,15 @@ def replay_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _start_live_view(args: argparse.Namespace) -> subprocess.Popen:
-    """``swarm-foxglove`` on the replay's domain (its log goes to this process's stderr)."""
+def _start_live_view(args: argparse.Namespace, secure: dict[str, str]) -> subprocess.Popen:
+    """``swarm-foxglove`` on the replay's domain (its log goes to this process's stderr), in its enclave when
+    ``secure`` (rcl's variables) is not empty."""
     live_warning("swarm-infiltration replay", args)
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", **secure}
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     cmd = [sys.executable, "-m", "swarm_infiltration.view.live", "--ros-args"]
     cmd += ["-p", f"host:={json.dumps(args.live_host)}", "-p", f"port:={args.live_port}"]
+    if secure:
+        env.pop(ENCLAVE_OVERRIDE, None)
+        cmd += ["--enclave", LIVE_ENCLAVE]
     return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL)

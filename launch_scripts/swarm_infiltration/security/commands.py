@@ -81,3 +81,41 @@ def keystore_command(args: argparse.Namespace) -> int:
         print(f"swarm-infiltration keystore: error: {exc}", file=sys.stderr)
         return 2
     return 0
+
+
+def add_secure_arguments(cmd: argparse.ArgumentParser) -> None:
+    """``--secure`` and ``--keystore`` of the commands that start nodes (run, replay)."""
+    cmd.add_argument(
+        "--secure",
+        action="store_true",
+        help="DDS Security: every node in its enclave, Enforce (also when ROS_SECURITY_ENABLE=true)",
+    )
+    cmd.add_argument(
+        "--keystore",
+        type=Path,
+        help="a secure run's keystore, made in a new or empty folder (ROS_SECURITY_KEYSTORE, else a temporary one)",
+    )
+
+
+def secure_keystore(args: argparse.Namespace, domain_id: int, enclaves: list[str]) -> Path | None:
+    """The keystore of a secure run (``--secure``, ``--keystore`` or rcl's ``ROS_SECURITY_ENABLE=true``) with
+    ``enclaves``, made or checked for ``domain_id``; None for a plain one. Raises UsageError where this binding
+    cannot run secure and KeystoreError where the keystore does not fit."""
+    import tempfile
+
+    from swarm_infiltration.security.keystore import episode_keystore
+    from swarm_msgs_py.runtime.security import plugins
+
+    if not (args.secure or args.keystore or os.environ.get("ROS_SECURITY_ENABLE") == "true"):
+        return None
+    plugins()
+    root = args.keystore or os.environ.get("ROS_SECURITY_KEYSTORE") or tempfile.mkdtemp(prefix="swarm-keystore-")
+    return episode_keystore(Path(root), domain_id, enclaves)
+
+
+def secure_problem(args: argparse.Namespace, exc: Exception) -> str:
+    """The one line that says why a secure run cannot start (``exc`` from :func:`secure_keystore`)."""
+    from swarm_infiltration.security.keystore import KeystoreError
+
+    option = "--keystore" if isinstance(exc, KeystoreError) and args.keystore else "--secure"
+    return f"{option}: {exc}"

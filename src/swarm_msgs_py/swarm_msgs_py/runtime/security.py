@@ -40,6 +40,7 @@ PLUGINS = {
     "access": ("dds_security_ac", "init_access_control", "finalize_access_control"),
     "crypto": ("dds_security_crypto", "init_crypto", "finalize_crypto"),
 }
+ENCLAVE_OVERRIDE = "ROS_SECURITY_ENCLAVE_OVERRIDE"
 SECURE_INSTALL = "install the secure mode as the README's 'Secure mode' says"
 
 _log = logging.getLogger("swarm_msgs_py.security")
@@ -84,7 +85,7 @@ def security_from_env(enclave: str | None, env: Mapping[str, str] | None = None)
     if env.get("ROS_SECURITY_ENABLE", "") != "true":
         return None
     enforce = env.get("ROS_SECURITY_STRATEGY", "") == "Enforce"
-    name = env.get("ROS_SECURITY_ENCLAVE_OVERRIDE") or enclave or "/"
+    name = env.get(ENCLAVE_OVERRIDE) or enclave or "/"
     keystore = env.get("ROS_SECURITY_KEYSTORE", "")
     directory = Path(keystore) / "enclaves" / name.lstrip("/")
     missing = [f for f in ENCLAVE_FILES.values() if not (directory / f).is_file()] if keystore else ["the keystore"]
@@ -99,3 +100,9 @@ def security_from_env(enclave: str | None, env: Mapping[str, str] | None = None)
         raise UsageError(f"security is enabled with ROS_SECURITY_STRATEGY=Enforce but {problem}")
     _log.warning("running without security (ROS_SECURITY_STRATEGY is Permissive): %s", problem)
     return None
+
+
+def enforced(keystore: str | Path) -> dict[str, str]:
+    """rcl's variables that run a process in the keystore at ``keystore`` under Enforce (its enclave comes from
+    its ``--enclave`` argument)."""
+    return {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce", "ROS_SECURITY_KEYSTORE": str(keystore)}
