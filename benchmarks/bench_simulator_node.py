@@ -37,8 +37,13 @@ POSE_RATE_HZ = 30.0
 DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
 
 
-def run(defenders: int, args: argparse.Namespace) -> dict[str, str]:
-    ctx = Context(args=[], discovery=discovery_from_env())
+def run(defenders: int, args: argparse.Namespace, security: dict[str, str] | None = None) -> dict[str, str]:
+    """The node's final diagnostics and what arrived; with ``security`` (rcl's variables of a keystore), the
+    node runs in the /simulator enclave and this process listens in /recorder's."""
+    secure = {**os.environ, **security} if security else None
+    ctx = Context(
+        args=["--ros-args", "--enclave", "/recorder"] if security else [], discovery=discovery_from_env(), env=secure
+    )
     node = Node("bench_listener", context=ctx)
     diags: list = []  # (time.monotonic() of receipt, message)
     arrivals: dict[str, list[float]] = {"state": [], "poses": []}  # time.monotonic() of each receipt
@@ -72,7 +77,9 @@ def run(defenders: int, args: argparse.Namespace) -> dict[str, str]:
             "expected_subscribers:=1",
             "-p",
             "scenario:=medium",
-        ]
+            *(["--enclave", "/simulator"] if security else []),
+        ],
+        env=secure,
     )
     wall_s = args.seconds * 60 / args.rate_hz + 60  # the run, with a minute to spare for start-up and linger
     witnesses = start_witnesses(wall_s, 8.0)
@@ -97,6 +104,8 @@ def run(defenders: int, args: argparse.Namespace) -> dict[str, str]:
         final[f"{topic}_gap_ms_p99"] = f"{np.percentile(gaps, 99):.3f}"
         final[f"{topic}_gap_ms_max"] = f"{gaps.max():.3f}"
         final[f"{topic}_latency_ms_p99"] = f"{np.percentile(latencies[topic], 99) / 1e6 if times else 0.0:.3f}"
+    final["first_state_s"] = f"{arrivals['state'][0] - started:.3f}" if arrivals["state"] else "nan"
+    final["state_latency_ms_p50"] = f"{np.percentile(latencies['state'], 50) / 1e6 if latencies['state'] else 0.0:.3f}"
     final["own_overruns"] = str(own)
     final["machine_stalls"] = str(len(stalled))
     final["machine_stall_ms_max"] = str(max((x.ms for x in stalled), default=0.0))
