@@ -1,6 +1,7 @@
 """An rclpy peer for the DDS Security checks of tests/test_security.py, run with a real ROS 2's environment:
 
     python ros2_secure_peer.py talk TOPIC SECONDS TEXT   publish std_msgs/String TEXT on TOPIC at 20 Hz
+    python ros2_secure_peer.py talk TOPIC SECONDS TYPE   publish TYPE (pkg/msg/Name, stamped now) at 20 Hz
     python ros2_secure_peer.py listen TOPIC SECONDS      print how many samples of each text arrived (JSON)
     python ros2_secure_peer.py listen TOPIC SECONDS TYPE print how many samples of TYPE (pkg/msg/Name) arrived
 
@@ -19,16 +20,25 @@ from rosidl_runtime_py.utilities import get_message
 from std_msgs.msg import String
 
 
+def stamped(node, kind):
+    """A message of ``kind`` stamped now (when it has a header)."""
+    msg = kind()
+    if hasattr(msg, "header"):
+        msg.header.stamp = node.get_clock().now().to_msg()
+    return msg
+
+
 def main() -> None:
     mode, topic, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
-    text = sys.argv[4] if mode == "talk" else None
-    kind = get_message(sys.argv[4]) if mode == "listen" and len(sys.argv) > 4 else String
+    typed = len(sys.argv) > 4 and sys.argv[4].count("/") == 2
+    text = sys.argv[4] if mode == "talk" and not typed else None
+    kind = get_message(sys.argv[4]) if typed else String
     rclpy.init()
     node = rclpy.create_node(f"{mode}er")
     received: Counter[str] = Counter()
     if mode == "talk":
-        pub = node.create_publisher(String, topic, QoSProfile(depth=10))
-        node.create_timer(0.05, lambda: pub.publish(String(data=text)))
+        pub = node.create_publisher(kind, topic, QoSProfile(depth=10))
+        node.create_timer(0.05, lambda: pub.publish(String(data=text) if text is not None else stamped(node, kind)))
     else:
         name = sys.argv[4] if kind is not String else None
         count = (lambda msg: received.update([msg.data])) if name is None else (lambda msg: received.update([name]))

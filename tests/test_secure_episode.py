@@ -8,6 +8,7 @@ anywhere, and the outcome is that of the same episode without them; an enclave o
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -17,8 +18,13 @@ import pytest
 from conftest import REPO
 
 pytestmark = pytest.mark.slow
-EPISODE = ["--planner", "naive", "--scenario", "easy", "--defenders", "20", "--rate-hz", "120", "--time-limit-s", "40"]
-"""20 s of wall time; its outcome depends on nothing but the world and the naive planner."""
+EPISODE = ["--planner", "naive", "--scenario", "easy", "--defenders", "10", "--rate-hz", "60", "--time-limit-s", "25"]
+"""At most 20 s of wall time. The naive attacker's way to the target meets none of these defenders, so it reaches
+the target on the same tick in every run, whatever the timing (1165): anything a stranger got in (a state, a
+command) would change that tick."""
+STRANGER_NICENESS = 19
+"""Above the launcher's planner and model (10), for every process outside the graph: their messages, not their
+CPU, are what is tested."""
 RCLPY_PEER = REPO / "tests" / "ros2_secure_peer.py"
 STRANGER = REPO / "tests" / "secure_stranger.py"
 
@@ -42,8 +48,12 @@ def secured(env: dict[str, str], root: Path | None, enclave: str | None) -> dict
     return env
 
 
-def popen(cmd: list[str], env: dict[str, str]) -> subprocess.Popen:
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def popen(cmd: list[str], env: dict[str, str], niceness: int = 0) -> subprocess.Popen:
+    """``cmd`` started with ``env``; ``niceness``: a stranger's, so that its CPU (on a 2-core machine) does not
+    delay the episode's nodes, whose outcome must not depend on anything but their messages."""
+    return subprocess.Popen(
+        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=lambda: os.nice(niceness)
+    )
 
 
 def finished(proc: subprocess.Popen, timeout: float = 120) -> dict:
@@ -72,44 +82,56 @@ def test_a_secure_episode_is_heard_only_in_its_keystore_and_nothing_from_outside
         keystore("create", str(root), "--domain-id", str(domain_id))
         keystore("enclave", str(root), "/listener", "--subscribe", "/swarm/state", "--node", "listener")
     keystore("enclave", str(theirs), "/hostile", "--publish", "*", "--subscribe", "*", "--node", "stranger_hostile")
+    keystore("enclave", str(theirs), "/talker", "--publish", "/attacker/cmd_accel", "--node", "talker")
     env = {**node_env, "PYTHONPATH": secure_pythonpath}
     cli = [sys.executable, "-m", "swarm_infiltration.cli", "run", *EPISODE, "--domain-id", str(domain_id), "--json"]
     cli += ["--keystore", str(ours)]
 
-    # the episode with rclpy listeners: in our keystore, without security, and with another CA's identity
-    episode = popen(cli, env)
+    # the episode with rclpy listeners: in our keystore, without security, and with another CA's identity (the
+    # simulator's tick 0 waits for a number of /swarm/state readers, which an extra reader of the keystore
+    # fills before the graph's own, so the episode that the hostile one is compared with runs without them)
+    heard_episode = popen(cli, env)
     ros = {**workspace, "ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     ros["RMW_IMPLEMENTATION"] = "rmw_cyclonedds_cpp"
     listen = [sys.executable, str(RCLPY_PEER), "listen", "/swarm/state", "14", "swarm_msgs/msg/WorldState"]
     listeners = {
-        "ours": popen(listen, secured(ros, ours, "/listener")),
-        "plain": popen(listen, secured(ros, None, None)),
-        "other CA": popen(listen, secured(ros, theirs, "/listener")),
+        "ours": popen(listen, secured(ros, ours, "/listener"), STRANGER_NICENESS),
+        "plain": popen(listen, secured(ros, None, None), STRANGER_NICENESS),
+        "other CA": popen(listen, secured(ros, theirs, "/listener"), STRANGER_NICENESS),
     }
-    alone = finished(episode)
+    heard_summary = finished(heard_episode)
     heard = {name: finished(proc) for name, proc in listeners.items()}
     assert heard["ours"].get("swarm_msgs/msg/WorldState", 0) > 200, heard
     assert heard["plain"] == {} and heard["other CA"] == {}, heard
 
+    alone = finished(popen(cli, env))
+
     # the same episode with hostile peers: without security, and another CA's identity allowed everything by
-    # that CA; and an enclave of our keystore whose permissions lack /attacker/cmd_accel trying to command
+    # that CA; rclpy nodes commanding (plain and another CA's); and an enclave of our keystore whose
+    # permissions lack /attacker/cmd_accel trying to command
     episode = popen(cli, env)
-    hostile = [sys.executable, str(STRANGER), "hostile", "15", "20"]
+    hostile = [sys.executable, str(STRANGER), "hostile", "15", "10"]
     strangers = {
-        "plain": popen(hostile, secured(env, None, None)),
-        "other CA": popen(hostile, secured(env, theirs, "/hostile")),
+        "plain": popen(hostile, secured(env, None, None), STRANGER_NICENESS),
+        "other CA": popen(hostile, secured(env, theirs, "/hostile"), STRANGER_NICENESS),
     }
-    commander = popen([sys.executable, str(STRANGER), "command", "5"], secured(env, ours, "/swarm_model"))
+    command = [sys.executable, str(STRANGER), "command", "5"]
+    commander = popen(command, secured(env, ours, "/swarm_model"), STRANGER_NICENESS)
+    talk = [sys.executable, str(RCLPY_PEER), "talk", "/attacker/cmd_accel", "14", "geometry_msgs/msg/AccelStamped"]
+    talkers = [popen(talk, secured(ros, None, None), STRANGER_NICENESS)]
+    talkers.append(popen(talk, secured(ros, theirs, "/talker"), STRANGER_NICENESS))
     summary = finished(episode)
+    for proc in talkers:
+        finished(proc)
     sent = {name: finished(proc) for name, proc in strangers.items()}
     refused = finished(commander)
     assert all(s["sent"] > 5000 for s in sent.values()), sent  # 30 rounds a second of every malformed kind
     assert "NOT_ALLOWED_BY_SECURITY" in refused.get("refused", ""), refused  # the writer is refused
-    for run in (alone, summary):
+    for run in (heard_summary, alone, summary):
         assert admitted_nothing_foreign(run) == [], run
         assert run["ticks"] > 1000 and int(run["simulator_status"]["commands_received"]) > 1000, run
-    late = [run["simulator_status"]["command_latency_ticks_max"] for run in (alone, summary)]
-    assert summary["outcome"] == alone["outcome"], (summary, alone, f"command latency at most {late} ticks")
+    late = [run["simulator_status"]["command_latency_ticks_max"] for run in (summary, alone)]
+    assert (summary["outcome"], summary["ticks"]) == (alone["outcome"], alone["ticks"]), (summary, alone, late)
 
 
 def test_a_secure_episode_records_and_its_recording_replays_secure_to_the_keystore_only(
