@@ -101,6 +101,8 @@ def secure_keystore(args: argparse.Namespace, domain_id: int, enclaves: list[str
     """The keystore of a secure run (``--secure``, ``--keystore`` or rcl's ``ROS_SECURITY_ENABLE=true``) with
     ``enclaves``, made or checked for ``domain_id``; None for a plain one. Raises UsageError where this binding
     cannot run secure and KeystoreError where the keystore does not fit."""
+    import atexit
+    import shutil
     import tempfile
 
     from swarm_infiltration.security.keystore import episode_keystore
@@ -109,7 +111,10 @@ def secure_keystore(args: argparse.Namespace, domain_id: int, enclaves: list[str
     if not (args.secure or args.keystore or os.environ.get("ROS_SECURITY_ENABLE") == "true"):
         return None
     plugins()
-    root = args.keystore or os.environ.get("ROS_SECURITY_KEYSTORE") or tempfile.mkdtemp(prefix="swarm-keystore-")
+    root = args.keystore or os.environ.get("ROS_SECURITY_KEYSTORE")
+    if not root:  # a keystore for this run alone: its keys go with it
+        root = tempfile.mkdtemp(prefix="swarm-keystore-")
+        atexit.register(shutil.rmtree, root, ignore_errors=True)
     return episode_keystore(Path(root), domain_id, enclaves)
 
 
