@@ -2,7 +2,7 @@
 (``swarm-infiltration run``) without the live view, with ``--live`` and nobody watching, and with ``--live``
 and a Foxglove client subscribed to every channel (a WebSocket client speaking the Foxglove protocol, reading
 as fast as it can); then the frames per second of ``render`` on the recorded baseline episode, to GIF and,
-where ffmpeg is installed, to MP4.
+where ffmpeg is installed, to MP4, and how many of the baseline's states the recorder wrote.
 
 The modes run in turn, ``--repeats`` times each (interleaved, so that a noisy minute hits them all alike);
 the ratio column is each mode's median jitter p99 over the baseline's, measured in the same run.
@@ -140,6 +140,11 @@ def main() -> None:
         )
     rec = read_recording(str(record))
     ticks = rec.world_states[-1][1].tick - rec.world_states[0][1].tick
+    recorded = {state.tick for _, state in rec.world_states}
+    print(
+        f"\nthe recorder in the first baseline episode: {len(recorded)} of the {ticks + 1} states from tick "
+        f"{rec.world_states[0][1].tick} to {rec.world_states[-1][1].tick} ({ticks + 1 - len(recorded)} missing)"
+    )
     print(f"\nrender of the first baseline episode ({ticks / 60:.1f} s of sim time, {args.defenders} defenders):")
     print(f"{'output':>24} | frames | frames/s drawn and written")
     outputs = [("run.gif", {"fps": 15.0, "speed": 2.0, "width": 480}), ("run.mp4", {"fps": 30.0, "speed": 2.0})]
