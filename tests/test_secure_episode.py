@@ -87,9 +87,7 @@ def test_a_secure_episode_is_heard_only_in_its_keystore_and_nothing_from_outside
     cli = [sys.executable, "-m", "swarm_infiltration.cli", "run", *EPISODE, "--domain-id", str(domain_id), "--json"]
     cli += ["--keystore", str(ours)]
 
-    # the episode with rclpy listeners: in our keystore, without security, and with another CA's identity (the
-    # simulator's tick 0 waits for a number of /swarm/state readers, which an extra reader of the keystore
-    # fills before the graph's own, so the episode that the hostile one is compared with runs without them)
+    # the episode with rclpy listeners: in our keystore, without security, and with another CA's identity
     heard_episode = popen(cli, env)
     ros = {**workspace, "ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     ros["RMW_IMPLEMENTATION"] = "rmw_cyclonedds_cpp"
@@ -99,12 +97,10 @@ def test_a_secure_episode_is_heard_only_in_its_keystore_and_nothing_from_outside
         "plain": popen(listen, secured(ros, None, None), STRANGER_NICENESS),
         "other CA": popen(listen, secured(ros, theirs, "/listener"), STRANGER_NICENESS),
     }
-    heard_summary = finished(heard_episode)
+    alone = finished(heard_episode)
     heard = {name: finished(proc) for name, proc in listeners.items()}
     assert heard["ours"].get("swarm_msgs/msg/WorldState", 0) > 200, heard
     assert heard["plain"] == {} and heard["other CA"] == {}, heard
-
-    alone = finished(popen(cli, env))
 
     # the same episode with hostile peers: without security, and another CA's identity allowed everything by
     # that CA; rclpy nodes commanding (plain and another CA's); and an enclave of our keystore whose
@@ -127,7 +123,7 @@ def test_a_secure_episode_is_heard_only_in_its_keystore_and_nothing_from_outside
     refused = finished(commander)
     assert all(s["sent"] > 5000 for s in sent.values()), sent  # 30 rounds a second of every malformed kind
     assert "NOT_ALLOWED_BY_SECURITY" in refused.get("refused", ""), refused  # the writer is refused
-    for run in (heard_summary, alone, summary):
+    for run in (alone, summary):
         assert admitted_nothing_foreign(run) == [], run
         assert run["ticks"] > 1000 and int(run["simulator_status"]["commands_received"]) > 1000, run
     late = [run["simulator_status"]["command_latency_ticks_max"] for run in (summary, alone)]

@@ -154,3 +154,23 @@ def test_bad_scenario_file_is_a_usage_error(node_env, tmp_path):
     _out, err = proc.communicate(timeout=30)
     assert proc.returncode == 2 and "field 'capture_radius' = 'zero' is invalid" in err
     assert err.strip().count("\n") == 0
+
+
+def test_tick_0_waits_for_the_expected_nodes_however_many_readers_from_outside_have_matched(context, node_env):
+    """An outside reader fills ``expected_subscribers`` at once; tick 0 still waits for the node named in
+    ``expected_nodes`` (its reader's gid, on ros_discovery_info), so that node's first state is tick 0."""
+    outsider, latecomer = Node("outsider", context=context), Node("latecomer", context=context)
+    early: list = []
+    outsider.create_subscription(WorldState, "/swarm/state", early.append, QOS_RELIABLE_LATEST)
+    args = ["swarm-sim", "--ros-args", "-p", "expected_subscribers:=1", "-p", "expected_nodes:=latecomer"]
+    sim = start([*args, "-p", "time_limit_s:=1.0", "-p", "linger_s:=0.5", "-p", "defenders:=5"], node_env)
+    try:
+        matched = spin_until(context, lambda: outsider.subscriptions[0].get_publisher_count() > 0, timeout=60)
+        assert matched and not spin_until(context, lambda: bool(early), timeout=2.0), [s.tick for s in early]
+        late: list = []
+        latecomer.create_subscription(WorldState, "/swarm/state", late.append, QOS_RELIABLE_LATEST)
+        assert spin_until(context, lambda: bool(late), timeout=30), "no state after the expected node subscribed"
+        assert late[0].tick == 0 and early[0].tick == 0, (late[0].tick, early[0].tick)
+    finally:
+        sim.terminate()
+        sim.communicate(timeout=30)

@@ -56,6 +56,8 @@ MODULES = {
 }
 
 
+NODE_NAMES = {"model": "swarm_model", "planner": "planner"}
+"""The node names of the model and the planner, which read the world, so tick 0 waits for their readers."""
 ENCLAVES = {
     "simulator": "/simulator",
     "model": "/swarm_model",
@@ -179,6 +181,9 @@ class EpisodeConfig:
             sensing=sensing,
             perception=perception,
         )
+        readers = [NODE_NAMES[name] for name in params if name != "simulator"]
+        readers += ["recorder"] * (self.record is not None) + ["foxglove"] * (self.live_host is not None)
+        params["simulator"]["expected_nodes"] = ",".join(readers + ["launcher"] * (observers > 0))
         extra = {"simulator": self.sim_params, "model": self.model_params, "planner": self.planner_params}
         nodes = {name: _args(values, extra[name]) for name, values in params.items()}
         if self.record is not None:

@@ -41,6 +41,7 @@ from swarm_msgs_py.runtime import (
     message_type,
     run_node,
 )
+from swarm_msgs_py.runtime.graph import NodeGraph
 from swarm_sim import robot_views, views
 from swarm_sim.admission import MAX_DEFENDERS
 from swarm_sim.idle import IdleJob, IdleWork
@@ -147,6 +148,14 @@ PARAMETERS = (
         ParameterDescriptor("tick 0 waits until /swarm/state has this many subscribers", from_value=0),
     ),
     ParameterSpec(
+        "expected_nodes",
+        "",
+        ParameterDescriptor(
+            "comma-separated nodes (by name, as on ros_discovery_info) whose readers of /swarm/state or of the "
+            "detections tick 0 also waits for, so that a reader from outside the graph cannot start it early"
+        ),
+    ),
+    ParameterSpec(
         "start_timeout_s",
         180.0,
         ParameterDescriptor(
@@ -228,6 +237,8 @@ class Simulator(Node):
         )
         self.command_latency = RollingStats(TICKS_PER_SECOND * 10)
         self.command_tick = 0
+        self.expected_nodes = tuple(name.strip() for name in p["expected_nodes"].split(",") if name.strip())
+        self.graph = NodeGraph(self) if self.expected_nodes else None
         self.warm_up()
         self.publish_status()
         self.start_timer = self.create_timer(0.01, self.wait_for_start)
@@ -266,13 +277,19 @@ class Simulator(Node):
 
     def subscribers_ready(self) -> bool:
         """Whether every expected subscriber of /swarm/state (when it is published) and of the detections has
-        matched."""
+        matched, and each expected node has a reader matched with one of them."""
         if self.state_pub is not None and self.state_pub.get_subscription_count() < self.p["expected_subscribers"]:
             return False
-        if self.sensor is None:
+        world = [] if self.state_pub is None else [self.state_pub]
+        if self.sensor is not None:
+            sensed = self.detections_pub.get_subscription_count() + self.tracked_pub.get_subscription_count()
+            if sensed < self.p["expected_sensing_subscribers"]:
+                return False
+            world += [self.detections_pub, self.tracked_pub]
+        if self.graph is None:
             return True
-        sensed = self.detections_pub.get_subscription_count() + self.tracked_pub.get_subscription_count()
-        return sensed >= self.p["expected_sensing_subscribers"]
+        matched = set().union(*(pub.matched_reader_gids() for pub in world))
+        return all(self.graph.readers(name) & matched for name in self.expected_nodes)
 
     # commands -------------------------------------------------------------------------------------------------
     def on_command(self, msg: Any) -> None:

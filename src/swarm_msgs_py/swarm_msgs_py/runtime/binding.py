@@ -140,6 +140,17 @@ def publication_user_data(reader: Any, handle: int) -> bytes | None:
     return _user_data(_publication_data(reader._ref, handle))
 
 
+def subscription_keys(writer: Any) -> set[bytes]:
+    """The GUIDs (16 bytes, a ROS gid) of the readers matched with ``writer`` now."""
+    keys = set()
+    for handle in matched_subscriptions(writer):
+        endpoint = _subscription_data(writer._ref, handle)
+        if endpoint:
+            keys.add(bytes(endpoint.contents.key))
+            _free_endpoint(endpoint)
+    return keys
+
+
 def subscription_count(writer: Any) -> int:
     """How many readers are matched with ``writer`` now (its publication-matched status)."""
     status = dds_c_t.publication_matched_status()

@@ -28,16 +28,24 @@ from cyclonedds.topic import Topic
 
 from swarm_msgs_py.definitions import type_hash
 from swarm_msgs_py.runtime.arguments import RosArguments, UsageError, parse_ros_arguments, resolve_topic
-from swarm_msgs_py.runtime.binding import ANY_STATE, matched_publications, subscription_count, take_raw
+from swarm_msgs_py.runtime.binding import (
+    ANY_STATE,
+    matched_publications,
+    subscription_count,
+    subscription_keys,
+    take_raw,
+)
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig, discovery_from_env
 from swarm_msgs_py.runtime.parameter_services import ParameterServices
 from swarm_msgs_py.runtime.parameters import ParameterDescriptor, ParameterSpec, coerce
-from swarm_msgs_py.runtime.qos import QOS_LATCHED, QoSProfile, as_profile, to_dds_qos
+from swarm_msgs_py.runtime.qos import QOS_LATCHED, Durability, QoSProfile, as_profile, to_dds_qos
 from swarm_msgs_py.runtime.security import security_from_env
 from swarm_msgs_py.runtime.services import Service
 from swarm_msgs_py.runtime.types import message_type, ros_type_name
 
 DISCOVERY_TOPIC = "ros_discovery_info"
+QOS_GRAPH = QoSProfile(depth=64, durability=Durability.TRANSIENT_LOCAL)
+"""A reader of ``ros_discovery_info``: every participant's latched announcement, a burst of them at once."""
 TIME_TYPE = "builtin_interfaces/msg/Time"
 
 
@@ -187,6 +195,10 @@ class Publisher:
     def get_subscription_count(self) -> int:
         return subscription_count(self.writer)
 
+    def matched_reader_gids(self) -> set[bytes]:
+        """The gids of the readers matched with this writer now (as ``ros_discovery_info`` lists them)."""
+        return subscription_keys(self.writer)
+
 
 class Subscription:
     """A DDS reader on ``rt/<topic>``; samples that fail to decode are dropped and counted, never raised."""
@@ -200,7 +212,9 @@ class Subscription:
         qos: QoSProfile,
         raw: bool = False,
         sent_at: bool = False,
+        dds_topic: str | None = None,
     ) -> None:
+        """``dds_topic``: the DDS topic's own name, for a ROS 2 topic outside ``rt/`` (``ros_discovery_info``)."""
         self.msg_type = cls
         self.topic_name = topic
         self.callback = callback
@@ -212,7 +226,7 @@ class Subscription:
         ctx = node.context
         self.reader = DataReader(
             ctx.participant,
-            ctx.topic(f"rt{topic}", cls),
+            ctx.topic(dds_topic or f"rt{topic}", cls),
             qos=to_dds_qos(qos, _typehash_user_data(cls)),
         )
         self.condition = ReadCondition(self.reader, ANY_STATE)
@@ -486,6 +500,14 @@ class Node:
         sub = Subscription(self, msg_type, self.resolve_topic_name(topic), callback, as_profile(qos), raw, sent_at)
         self.subscriptions.append(sub)
         self.context.announce()
+        return sub
+
+    def create_graph_subscription(self, callback: Callable[[Any], None]) -> Subscription:
+        """Read ``ros_discovery_info`` (each participant's nodes and their readers' and writers' gids, latched), as
+        ROS 2 tools read the node graph (:class:`swarm_msgs_py.runtime.graph.NodeGraph`)."""
+        info = self.context._info_type
+        sub = Subscription(self, info, DISCOVERY_TOPIC, callback, QOS_GRAPH, dds_topic=DISCOVERY_TOPIC)
+        self.subscriptions.append(sub)
         return sub
 
     def undecodable(self) -> int:
