@@ -30,7 +30,7 @@ from bench_simulator_node import run as run_simulator
 
 from swarm_infiltration.security.keystore import create_graph_keystore
 from swarm_msgs_py.runtime import UsageError
-from swarm_msgs_py.runtime.security import enforced, plugins
+from swarm_msgs_py.runtime.security import plugins
 
 DOMAINS = {"plain": 81, "secure": 82}
 METRICS = {
@@ -57,8 +57,8 @@ def episode(args: argparse.Namespace, mode: str, keystore: Path) -> dict:
 
 def measure(args: argparse.Namespace, mode: str, keystore: Path) -> dict[str, float]:
     os.environ["ROS_DOMAIN_ID"] = str(DOMAINS[mode])
-    security = enforced(keystore) if mode == "secure" else None
-    results = {"simulator": run_simulator(args.defenders, args, security), "episode": episode(args, mode, keystore)}
+    secure = keystore if mode == "secure" else None
+    results = {"simulator": run_simulator(args.defenders, args, secure), "episode": episode(args, mode, keystore)}
     return {name: float(results[stage][key]) for name, (stage, key) in METRICS.items()}
 
 

@@ -29,6 +29,7 @@ from stall_witness import Stall, start_witnesses, stop_witnesses
 from swarm_msgs_py.diagnostics import values_of
 from swarm_msgs_py.runtime import QOS_DEFAULT, QOS_RELIABLE_LATEST, Context, Node, message_type, spin_once
 from swarm_msgs_py.runtime.discovery import discovery_from_env
+from swarm_msgs_py.runtime.security import enforced
 
 WorldState = message_type("swarm_msgs/msg/WorldState")
 PoseArray = message_type("geometry_msgs/msg/PoseArray")
@@ -37,12 +38,12 @@ POSE_RATE_HZ = 30.0
 DiagnosticArray = message_type("diagnostic_msgs/msg/DiagnosticArray")
 
 
-def run(defenders: int, args: argparse.Namespace, security: dict[str, str] | None = None) -> dict[str, str]:
-    """The node's final diagnostics and what arrived; with ``security`` (rcl's variables of a keystore), the
-    node runs in the /simulator enclave and this process listens in /recorder's."""
-    secure = {**os.environ, **security} if security else None
+def run(defenders: int, args: argparse.Namespace, keystore: Path | None = None) -> dict[str, str]:
+    """The node's final diagnostics and what arrived; with a ``keystore``, the node runs in its /simulator
+    enclave under Enforce and this process listens in /recorder's."""
+    env = enforced(os.environ, keystore)
     ctx = Context(
-        args=["--ros-args", "--enclave", "/recorder"] if security else [], discovery=discovery_from_env(), env=secure
+        args=["--ros-args", "--enclave", "/recorder"] if keystore else [], discovery=discovery_from_env(), env=env
     )
     node = Node("bench_listener", context=ctx)
     diags: list = []  # (time.monotonic() of receipt, message)
@@ -77,9 +78,9 @@ def run(defenders: int, args: argparse.Namespace, security: dict[str, str] | Non
             "expected_subscribers:=1",
             "-p",
             "scenario:=medium",
-            *(["--enclave", "/simulator"] if security else []),
+            *(["--enclave", "/simulator"] if keystore else []),
         ],
-        env=secure,
+        env=env,
     )
     wall_s = args.seconds * 60 / args.rate_hz + 60  # the run, with a minute to spare for start-up and linger
     witnesses = start_witnesses(wall_s, 8.0)

@@ -259,6 +259,7 @@ def run_command(args: argparse.Namespace) -> int:
         return 2
     from swarm_infiltration.launch.launcher import (
         ENCLAVES,
+        MONITOR,
         EpisodeConfig,
         EpisodeFailedError,
         EpisodeInterruptedError,
@@ -282,7 +283,7 @@ def run_command(args: argparse.Namespace) -> int:
         return 2
     domain_id = args.domain_id if args.domain_id is not None else default_domain_id()
     try:
-        keystore = keystores.secure_keystore(args, domain_id, [*ENCLAVES.values(), "/launcher"])
+        keystore = keystores.secure_keystore(args, domain_id, [*ENCLAVES.values(), MONITOR])
     except (UsageError, KeystoreError) as exc:
         print(f"swarm-infiltration run: error: {keystores.secure_problem(args, exc)}", file=sys.stderr)
         return 2

@@ -43,7 +43,7 @@ from swarm_msgs_py.convert import EpisodeStatus, WorldState
 from swarm_msgs_py.diagnostics import DiagnosticArray, values_of
 from swarm_msgs_py.runtime import QOS_BEST_EFFORT_LATEST, QOS_DEFAULT, QOS_LATCHED, Context, Node, spin_once
 from swarm_msgs_py.runtime.discovery import DiscoveryConfig
-from swarm_msgs_py.runtime.security import ENCLAVE_OVERRIDE, enforced
+from swarm_msgs_py.runtime.security import enforced
 from swarm_sim.scenario import TICKS_PER_SECOND, load_scenario
 from swarm_sim.sensing import sensor_of
 
@@ -56,8 +56,6 @@ MODULES = {
 }
 
 
-NODE_NAMES = {"model": "swarm_model", "planner": "planner"}
-"""The node names of the model and the planner, which read the world, so tick 0 waits for their readers."""
 ENCLAVES = {
     "simulator": "/simulator",
     "model": "/swarm_model",
@@ -65,8 +63,10 @@ ENCLAVES = {
     "recorder": "/recorder",
     "live": "/foxglove",
 }
-"""The enclave each node runs in when the episode is secure (:data:`swarm_infiltration.security.policy.GRAPH`);
-the launcher's own monitor runs in ``/launcher``."""
+"""Each node's name, which is also the enclave it runs in when the episode is secure
+(:data:`swarm_infiltration.security.policy.GRAPH`); the launcher's own monitor is ``/launcher``. Tick 0 waits for
+the readers of every node but the simulator."""
+MONITOR = "/launcher"
 RESPAWNABLE = ("model", "planner")
 VIEWERS = ("live",)
 """Nodes whose death is reported but does not fail the episode: they only show it."""
@@ -131,10 +131,6 @@ class EpisodeConfig:
     """A secure episode's keystore (absolute; :func:`swarm_infiltration.security.keystore.episode_keystore`):
     every node runs in its enclave of :data:`ENCLAVES` under ``ROS_SECURITY_STRATEGY=Enforce``. None: plain."""
 
-    def security_env(self) -> dict[str, str]:
-        """rcl's security variables of this episode's nodes (none for a plain one)."""
-        return {} if self.keystore is None else enforced(self.keystore)
-
     def sensing_settings(self) -> tuple[str, dict[str, Any], float]:
         """The sensing mode, its overrides and ``metres_per_px``: this config's, where ``sim_params`` items
         (``sensing.profile:=field``, ``sensing.range_px:=600``, ``metres_per_px:=0.05``, as a sweep gives them) do not
@@ -181,9 +177,9 @@ class EpisodeConfig:
             sensing=sensing,
             perception=perception,
         )
-        readers = [NODE_NAMES[name] for name in params if name != "simulator"]
-        readers += ["recorder"] * (self.record is not None) + ["foxglove"] * (self.live_host is not None)
-        params["simulator"]["expected_nodes"] = ",".join(readers + ["launcher"] * (observers > 0))
+        readers = [*params, *["recorder"] * (self.record is not None), *["live"] * (self.live_host is not None)]
+        readers = [ENCLAVES[name] for name in readers if name != "simulator"] + [MONITOR] * (observers > 0)
+        params["simulator"]["expected_nodes"] = ",".join(readers)
         extra = {"simulator": self.sim_params, "model": self.model_params, "planner": self.planner_params}
         nodes = {name: _args(values, extra[name]) for name, values in params.items()}
         if self.record is not None:
@@ -288,11 +284,8 @@ class EpisodeLauncher:
     def _env(self) -> dict[str, str]:
         """The nodes' environment: this episode's domain, loopback discovery unless set, its security."""
         env = {**os.environ, "ROS_DOMAIN_ID": str(self.domain_id), "PYTHONUNBUFFERED": "1"}
-        env.update(self.config.security_env())
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        if self.config.keystore is not None:
-            env.pop(ENCLAVE_OVERRIDE, None)  # each node has its own enclave
-        return env
+        return enforced(env, self.config.keystore)
 
     def _check_children(self) -> bool:
         """Handle the nodes that ended since the last check; True once the simulator ended cleanly."""
@@ -342,11 +335,11 @@ class EpisodeLauncher:
     def run(self) -> dict[str, Any]:
         cfg = self.config
         ctx = Context(
-            args=["--ros-args", "--enclave", "/launcher"],
+            args=["--ros-args", "--enclave", MONITOR],
             discovery=DiscoveryConfig(
                 self.domain_id, os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST").upper() or "LOCALHOST", ()
             ),
-            env={**os.environ, **cfg.security_env()},
+            env=enforced(os.environ, cfg.keystore),
         )
         monitor = _Monitor(ctx)
         progress = Progress(int(cfg.time_limit_s * TICKS_PER_SECOND), self.progress)

@@ -20,7 +20,7 @@ from swarm_infiltration.security.policy import COMMANDS
 from swarm_infiltration.view.live import live_port_problem, live_warning
 from swarm_msgs_py.runtime import Context, Node, UsageError, message_type
 from swarm_msgs_py.runtime.discovery import discovery_from_env
-from swarm_msgs_py.runtime.security import ENCLAVE_OVERRIDE, enforced
+from swarm_msgs_py.runtime.security import enforced
 from swarm_msgs_py.topics import BY_NAME
 
 REPLAY_ENCLAVE = "/replay"
@@ -91,7 +91,7 @@ def replay_command(args: argparse.Namespace) -> int:
     except (UsageError, KeystoreError) as exc:
         print(f"swarm-infiltration replay: error: {secure_problem(args, exc)}", file=sys.stderr)
         return 2
-    secure = enforced(keystore) if keystore else {}
+    env = enforced(os.environ, keystore)
     if keystore:
         commands = sorted(set(rec.types) & set(COMMANDS))
         if commands:  # the /replay enclave may not publish them (security.policy.GRAPH)
@@ -101,7 +101,7 @@ def replay_command(args: argparse.Namespace) -> int:
         context = Context(
             args=["--ros-args", "--enclave", REPLAY_ENCLAVE],
             discovery=discovery,
-            env={**{k: v for k, v in os.environ.items() if k != ENCLAVE_OVERRIDE}, **secure} if keystore else None,
+            env=env,
         )
     except UsageError as exc:
         print(f"swarm-infiltration replay: error: {exc}", file=sys.stderr)
@@ -113,7 +113,7 @@ def replay_command(args: argparse.Namespace) -> int:
         )
     signal.signal(signal.SIGINT, lambda *_: context.request_stop())
     signal.signal(signal.SIGTERM, lambda *_: context.request_stop())
-    viewer = _start_live_view(args, secure) if args.live else None
+    viewer = _start_live_view(args, env, keystore is not None) if args.live else None
     try:
         sent = replay(rec, args.rate, context, viewers=int(viewer is not None))
     finally:
@@ -128,15 +128,14 @@ def replay_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _start_live_view(args: argparse.Namespace, secure: dict[str, str]) -> subprocess.Popen:
-    """``swarm-foxglove`` on the replay's domain (its log goes to this process's stderr), in its enclave when
-    ``secure`` (rcl's variables) is not empty."""
+def _start_live_view(args: argparse.Namespace, env: dict[str, str], secure: bool) -> subprocess.Popen:
+    """``swarm-foxglove`` on the replay's domain with the replay's environment ``env`` (its log goes to this
+    process's stderr), in its enclave when ``secure``."""
     live_warning("swarm-infiltration replay", args)
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", **secure}
+    env = {**env, "PYTHONUNBUFFERED": "1"}
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     cmd = [sys.executable, "-m", "swarm_infiltration.view.live", "--ros-args"]
     cmd += ["-p", f"host:={json.dumps(args.live_host)}", "-p", f"port:={args.live_port}"]
     if secure:
-        env.pop(ENCLAVE_OVERRIDE, None)
         cmd += ["--enclave", LIVE_ENCLAVE]
     return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL)

@@ -11,6 +11,7 @@ and the publication side), so they are called here through ctypes on the library
 from __future__ import annotations
 
 import ctypes as ct
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -116,39 +117,40 @@ def matched_publications(reader: Any) -> list[int]:
     return _handles_of(_matched_publications, reader)
 
 
-def _user_data(endpoint: Any) -> bytes | None:
+def _read(endpoint: Any, read: Callable[[_Endpoint], Any]) -> Any:
+    """``read`` of a matched endpoint's description, which is then freed; None when it is not (or no longer)
+    matched."""
     if not endpoint:
         return None
     try:
-        value, size = ct.c_void_p(), ct.c_size_t()
-        if not _qget_userdata(endpoint.contents.qos, ct.byref(value), ct.byref(size)) or not value.value:
-            return b""
-        data = ct.string_at(value.value, size.value)
-        _dds_free(value)
-        return data
+        return read(endpoint.contents)
     finally:
         _free_endpoint(endpoint)
 
 
+def _user_data(endpoint: _Endpoint) -> bytes:
+    value, size = ct.c_void_p(), ct.c_size_t()
+    if not _qget_userdata(endpoint.qos, ct.byref(value), ct.byref(size)) or not value.value:
+        return b""
+    data = ct.string_at(value.value, size.value)
+    _dds_free(value)
+    return data
+
+
 def subscription_user_data(writer: Any, handle: int) -> bytes | None:
     """USER_DATA of a reader matched with ``writer``, or None when that reader is not (or no longer) matched."""
-    return _user_data(_subscription_data(writer._ref, handle))
+    return _read(_subscription_data(writer._ref, handle), _user_data)
 
 
 def publication_user_data(reader: Any, handle: int) -> bytes | None:
     """USER_DATA of a writer matched with ``reader``, or None when that writer is not (or no longer) matched."""
-    return _user_data(_publication_data(reader._ref, handle))
+    return _read(_publication_data(reader._ref, handle), _user_data)
 
 
 def subscription_keys(writer: Any) -> set[bytes]:
     """The GUIDs (16 bytes, a ROS gid) of the readers matched with ``writer`` now."""
-    keys = set()
-    for handle in matched_subscriptions(writer):
-        endpoint = _subscription_data(writer._ref, handle)
-        if endpoint:
-            keys.add(bytes(endpoint.contents.key))
-            _free_endpoint(endpoint)
-    return keys
+    keys = (_read(_subscription_data(writer._ref, h), lambda e: bytes(e.key)) for h in matched_subscriptions(writer))
+    return {key for key in keys if key is not None}
 
 
 def subscription_count(writer: Any) -> int:

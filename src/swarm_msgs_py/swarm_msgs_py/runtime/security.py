@@ -102,7 +102,11 @@ def security_from_env(enclave: str | None, env: Mapping[str, str] | None = None)
     return None
 
 
-def enforced(keystore: str | Path) -> dict[str, str]:
-    """rcl's variables that run a process in the keystore at ``keystore`` under Enforce (its enclave comes from
-    its ``--enclave`` argument)."""
-    return {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce", "ROS_SECURITY_KEYSTORE": str(keystore)}
+def enforced(env: Mapping[str, str], keystore: str | Path | None) -> dict[str, str]:
+    """A copy of ``env`` that runs a process in the keystore at ``keystore`` under Enforce, its enclave from its
+    own ``--enclave`` argument (any ``ROS_SECURITY_ENCLAVE_OVERRIDE`` dropped); ``env`` as it is for None."""
+    out = dict(env)
+    if keystore is not None:
+        out.pop(ENCLAVE_OVERRIDE, None)
+        out.update(ROS_SECURITY_ENABLE="true", ROS_SECURITY_STRATEGY="Enforce", ROS_SECURITY_KEYSTORE=str(keystore))
+    return out
